@@ -206,7 +206,11 @@ def surface_voxels(occ: np.ndarray) -> np.ndarray:
 
 
 def fill_nearest_colors(surface: np.ndarray, colors: np.ndarray) -> np.ndarray:
-    """Give every voxel the colour of its nearest surface voxel (Euclidean, ties by scipy).
+    """Give voxels the colour of their nearest surface voxel (Euclidean, ties by scipy).
+
+    Exact inside the bounding box of ``surface``; a voxel outside it takes the colour of the
+    nearest voxel of that box. Only colours at or near a shape are ever read, and restricting
+    the distance transform to the box makes a 256^3 building several times cheaper.
 
     surface : (X, Y, Z) bool, the voxels whose colours are kept
     colors : (X, Y, Z, C) any dtype; only the values at ``surface`` are read
@@ -221,6 +225,13 @@ def fill_nearest_colors(surface: np.ndarray, colors: np.ndarray) -> np.ndarray:
         )
     if not surface.any():
         raise GridError("fill_nearest_colors: expected at least one surface voxel, got none")
-    # (3, X, Y, Z) int32: index of the nearest True voxel of `surface`
-    nearest = ndimage.distance_transform_edt(~surface, return_distances=False, return_indices=True)
-    return colors[nearest[0], nearest[1], nearest[2]]
+    lo, hi = bounding_box(surface)
+    box = tuple(slice(a, b) for a, b in zip(lo, hi))
+    # (3, x, y, z) int32: index of the nearest True voxel of `surface` inside the box
+    nearest = ndimage.distance_transform_edt(
+        ~surface[box], return_distances=False, return_indices=True
+    )
+    filled = colors[box][nearest[0], nearest[1], nearest[2]]
+    # Outside the box: clamp each axis to the box.
+    index = [np.clip(np.arange(n) - a, 0, b - a - 1) for n, a, b in zip(surface.shape, lo, hi)]
+    return filled[np.ix_(*index)]

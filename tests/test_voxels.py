@@ -174,17 +174,23 @@ def test_surface_voxels_match_erosion_with_a_6_neighbourhood(random_grid):
 
 
 def test_fill_nearest_colors_takes_a_nearest_surface_colour(random_grid):
-    surface = random_grid((6, 7, 8), density=0.05, seed=3)
+    surface = np.zeros((9, 10, 11), bool)
+    surface[2:7, 3:8, 1:9] = random_grid((5, 5, 8), density=0.1, seed=3)
+    surface[2, 3, 1] = surface[6, 7, 8] = True  # the box is [2:7, 3:8, 1:9]
     points = np.argwhere(surface)
-    colors = np.zeros((6, 7, 8, 3), np.int32)
+    colors = np.zeros((9, 10, 11, 3), np.int32)
     colors[surface] = np.arange(len(points))[:, None] * [1, 2, 3]  # a unique colour each
     out = voxels.fill_nearest_colors(surface, colors)
     assert out.dtype == colors.dtype
     np.testing.assert_array_equal(out[surface], colors[surface])
+    lo, hi = np.array([2, 3, 1]), np.array([7, 8, 9])
     for v in np.ndindex(surface.shape):
-        dist = np.linalg.norm(points - v, axis=1)
+        inside = np.clip(v, lo, hi - 1)  # outside the box: the colour of the nearest box voxel
+        dist = np.linalg.norm(points - inside, axis=1)
         chosen = out[v][0]
         assert dist[chosen] == pytest.approx(dist.min())
+        if tuple(inside) != v:
+            np.testing.assert_array_equal(out[v], out[tuple(inside)])
 
 
 def test_fill_nearest_colors_rejects_bad_input():
