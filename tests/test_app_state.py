@@ -1,0 +1,169 @@
+"""App state without a window: inference round trips, failures, autosave, files."""
+
+import time
+
+import numpy as np
+import pytest
+
+from app import state as st
+from app.camera import OrbitCamera
+from app.editor import Editor
+from app.picking import Hit
+from shaddr_core.categories import get_category
+from shaddr_core.formats import load_coarse, save_coarse
+from shaddr_core.shapes import CoarseShape, Mesh
+from shaddr_core.worker import InferenceWorker, Result
+
+K = 32
+
+
+class CubesEngine:
+    """A stand-in model: one triangle per occupied coarse voxel, coloured by texture style."""
+
+    def run(self, request):
+        cells = np.argwhere(request.coarse).astype(np.float32) * 8
+        n = len(cells)
+        vertices = np.concatenate([cells, cells + [8, 0, 0], cells + [0, 8, 0]])
+        faces = np.arange(3 * n, dtype=np.int32).reshape(3, n).T
+        colors = np.full((3 * n, 3), 40 * request.texture_style, np.uint8)
+        return Result(request.request_id, Mesh(vertices, faces, colors), {"total_ms": 1.0})
+
+
+class FailingEngine:
+    def run(self, request):
+        raise RuntimeError("out of memory, say")
+
+
+def _state(tmp_path, monkeypatch, engine=CubesEngine):
+    monkeypatch.setenv("SHADDR_HOME", str(tmp_path / "home"))
+    grid = st.default_grid(K)
+    worker = InferenceWorker(engine)
+    s = st.AppState(category=get_category("building"), editor=Editor(grid),
+                    camera=OrbitCamera.framing(K), worker=worker,
+                    style_names=[f"s{i}" for i in range(4)])
+    return s
+
+
+def _wait(s, timeout=10.0):
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        if st.poll(s) and not s.figures.busy:
+            return
+        time.sleep(0.01)
+    raise AssertionError("no answer from the worker")
+
+
+@pytest.fixture
+def state(tmp_path, monkeypatch):
+    s = _state(tmp_path, monkeypatch)
+    yield s
+    s.worker.shutdown()
+
+
+def test_a_request_comes_back_as_the_mesh_with_figures(state):
+    st.submit(state, None)
+    assert state.figures.busy
+    _wait(state)
+    assert state.mesh is not None and state.mesh_changed
+    assert state.figures.triangles == int(state.editor.grid.sum())
+    assert state.figures.latency_ms > 0 and state.figures.error is None
+    assert not state.sent_at
+
+
+def test_style_change_regenerates_with_the_new_style(state):
+    st.set_styles(state, 2, 3)
+    _wait(state)
+    assert (state.geometry_style, state.texture_style) == (2, 3)
+    assert np.all(state.mesh.colors == 120)
+    st.set_styles(state, 99, 99)  # clamped to the styles there are
+    assert state.geometry_style == 3
+
+
+def test_a_failing_inference_shows_an_error_and_keeps_the_sculpt(tmp_path, monkeypatch):
+    s = _state(tmp_path, monkeypatch, FailingEngine)
+    try:
+        s.editor.click(Hit((10, 10, 10), (0, 1, 0)), "add")
+        grid = s.editor.grid.copy()
+        st.submit(s, None)
+        _wait(s)
+        assert "out of memory" in s.figures.error
+        assert s.mesh is None and not s.figures.busy
+        assert np.array_equal(s.editor.grid, grid)
+    finally:
+        s.worker.shutdown()
+
+
+def test_stroke_end_and_undo_write_the_autosave(state):
+    hit = Hit((12, K // 3 - 1, 12), (0, 1, 0))
+    state.editor.begin_stroke("add")
+    st.submit(state, state.editor.dab(hit))
+    assert not state.autosave_path.exists()  # mid-stroke: not yet
+    st.stroke_done(state, state.editor.end_stroke())
+    saved = load_coarse(state.autosave_path).occupancy
+    assert np.array_equal(saved, state.editor.grid)
+    st.undo(state)
+    assert np.array_equal(load_coarse(state.autosave_path).occupancy, st.default_grid(K))
+    st.redo(state)
+    assert np.array_equal(load_coarse(state.autosave_path).occupancy, saved)
+
+
+def test_autosave_is_read_back_only_when_it_differs(state):
+    assert st.read_autosave(state) is None
+    st.autosave(state)
+    assert st.read_autosave(state) is None  # the same as what is open
+    other = np.zeros((K, K, K), bool)
+    other[0, 0, 0] = True
+    save_coarse(state.autosave_path, CoarseShape(other))
+    got = st.read_autosave(state)
+    assert np.array_equal(got, other)
+    st.restore_autosave(state, got)
+    assert np.array_equal(state.editor.grid, other) and state.editor.dirty
+    st.drop_autosave(state)
+    assert not state.autosave_path.exists()
+
+
+def test_open_save_and_bad_files(state, tmp_path):
+    good = tmp_path / "tower.npz"
+    tower = np.zeros((K, K, K), bool)
+    tower[14:18, 0:20, 14:18] = True
+    save_coarse(good, CoarseShape(tower))
+    assert st.open_shape(state, good)
+    assert np.array_equal(state.editor.grid, tower) and state.document == good
+    assert not state.editor.dirty
+    state.editor.undo()
+    assert np.array_equal(state.editor.grid, st.default_grid(K))  # opening is undoable
+    state.editor.redo()
+
+    bad = tmp_path / "bad.vox"
+    bad.write_bytes(b"VOX garbage")
+    assert not st.open_shape(state, bad)
+    assert np.array_equal(state.editor.grid, tower)
+    assert "bad.vox" in state.messages[-1]
+    assert not st.open_shape(state, tmp_path / "missing.binvox")
+    assert "no such file" in state.messages[-1]
+
+    state.editor.click(Hit((15, 19, 15), (0, 1, 0)), "add")
+    assert state.editor.dirty
+    out = tmp_path / "out.vox"
+    assert st.save_shape(state, out)
+    assert not state.editor.dirty and state.document == out
+    assert np.array_equal(load_coarse(out, "building").occupancy, state.editor.grid)
+    assert not st.save_shape(state, tmp_path / "no" / "folder.npz")
+    assert "cannot save" in state.messages[-1]
+
+
+def test_export_needs_a_result_and_writes_the_mesh(state, tmp_path):
+    assert not st.export_result(state, tmp_path / "x.glb")
+    assert "nothing to export" in state.messages[-1]
+    st.submit(state, None)
+    _wait(state)
+    for suffix in (".glb", ".ply", ".obj"):
+        assert st.export_result(state, tmp_path / f"result{suffix}")
+        assert (tmp_path / f"result{suffix}").stat().st_size > 0
+    assert not st.export_result(state, tmp_path / "result.stl")
+
+
+def test_templates_are_listed_sorted():
+    found = st.templates("building")
+    assert found == sorted(found)
+    assert all(p.suffix in (".vox", ".binvox", ".npz") for p in found)
