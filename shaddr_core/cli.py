@@ -9,6 +9,7 @@ from __future__ import annotations
 import argparse
 import logging
 import sys
+from pathlib import Path
 
 from shaddr_core import __version__
 from shaddr_core.categories import CATEGORIES
@@ -26,6 +27,213 @@ def _cmd_info(args: argparse.Namespace) -> None:
     print(f"user folder: {paths.user_dir()}")
 
 
+def _add_import_style(sub) -> None:
+    def run(args: argparse.Namespace) -> None:
+        from shaddr_core.import_style import import_style
+
+        out = import_style(args.mesh, args.category, args.name, args.resolution, args.up,
+                           args.close_gaps, args.force)
+        print(f"saved style {args.name!r}: {out}")
+
+    p = sub.add_parser("import-style", help="voxelize a textured mesh into a user style shape")
+    p.add_argument("mesh", type=Path, help=".obj (+ .mtl, textures), .glb / .gltf or .ply")
+    p.add_argument("--category", required=True, choices=sorted(CATEGORIES))
+    p.add_argument("--name", required=True, help="style name (letters, digits, _ - .)")
+    p.add_argument("--resolution", type=int, default=None,
+                   help="fine grid side (default: the category's, 256 for buildings)")
+    p.add_argument("--up", choices=("y", "z"), default="y", help="the mesh's up axis")
+    p.add_argument("--close-gaps", type=int, default=1, metavar="N",
+                   help="seal cracks up to 2N+1 voxels wide before filling the inside")
+    p.add_argument("--force", action="store_true", help="replace a user style of that name")
+    p.set_defaults(func=run)
+
+
+def _parse_size(text: str) -> tuple[int, int]:
+    try:
+        w, h = (int(v) for v in text.lower().split("x"))
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected WxH such as 640x480, got {text!r}") from None
+    if w < 1 or h < 1 or w > 8192 or h > 8192:
+        raise argparse.ArgumentTypeError(f"expected sides from 1 to 8192, got {text!r}")
+    return w, h
+
+
+def _add_show(sub) -> None:
+    def run(args: argparse.Namespace) -> None:
+        from shaddr_core.preview import View, show
+
+        show(args.file, args.output, args.size, View(args.azimuth, args.elevation))
+        print(f"wrote {args.output}")
+
+    p = sub.add_parser("show", help="render a shape or mesh file to a PNG (offscreen)")
+    p.add_argument("file", type=Path, help=".vox, .binvox, .npz (coarse or style), "
+                                           ".glb / .gltf / .ply / .obj")
+    p.add_argument("-o", "--output", type=Path, required=True, help="PNG to write")
+    p.add_argument("--size", type=_parse_size, default=(512, 512), metavar="WxH")
+    p.add_argument("--azimuth", type=float, default=45.0, help="degrees, 0 = from the front (+x)")
+    p.add_argument("--elevation", type=float, default=30.0, help="degrees above the horizon")
+    p.set_defaults(func=run)
+
+
+def _add_train(sub) -> None:
+    def run(args: argparse.Namespace) -> None:
+        from shaddr_core.train.trainer import train_command
+
+        ckpt = train_command(args.category, args.phase, args.preset, args.steps, args.out,
+                             args.resume, args.device, args.data, args.styles, args.precision)
+        print(f"checkpoint: {ckpt}")
+
+    p = sub.add_parser("train", help="train the geometry, then the texture generator")
+    p.add_argument("--category", required=True, choices=sorted(CATEGORIES))
+    p.add_argument("--phase", choices=("geometry", "texture", "all"), default="all")
+    p.add_argument("--preset", default=None,
+                   help="paper, cpu or smoke (default: cpu on CPU, paper on CUDA)")
+    p.add_argument("--steps", type=int, default=None, help="iterations per phase")
+    p.add_argument("--out", type=Path, default=None,
+                   help="run folder (default: <user folder>/runs/<category>)")
+    p.add_argument("--resume", action="store_true", help="continue the run in --out")
+    p.add_argument("--device", choices=("cpu", "cuda"), default="cpu")
+    p.add_argument("--data", type=Path, default=None,
+                   help="content shapes folder (default: what `prepare` writes)")
+    p.add_argument("--styles", type=Path, default=None,
+                   help="train on the style shapes in this folder instead of the library")
+    p.add_argument("--precision", choices=("bf16", "fp32"), default=None,
+                   help="override the preset's (bf16 needs AMX on CPU to be fast)")
+    p.set_defaults(func=run)
+
+
+def _add_prepare(sub) -> None:
+    def run(args: argparse.Namespace) -> None:
+        from shaddr_core.prepare import prepare
+
+        out = prepare(args.category, args.out, args.count, args.seed)
+        print(f"wrote content shapes to {out}")
+
+    p = sub.add_parser("prepare", help="generate the coarse content shapes to train on")
+    p.add_argument("--category", required=True, choices=sorted(CATEGORIES))
+    p.add_argument("--out", type=Path, default=None,
+                   help="data folder (default: <user folder>/data/<category>)")
+    p.add_argument("--count", type=int, default=None,
+                   help="number of content shapes (default 2400: 600 buildings x 4 turns)")
+    p.add_argument("--seed", type=int, default=0, help="generator seed (default 0)")
+    p.set_defaults(func=run)
+
+
+def _add_build_styles(sub) -> None:
+    def run(args: argparse.Namespace) -> None:
+        from shaddr_core.procedural.bundle import build_assets
+
+        written = build_assets(args.styles_dir, args.templates_dir, args.resolution)
+        print(f"wrote {len(written)} shape files")
+
+    p = sub.add_parser("build-styles",
+                       help="rebuild the bundled building styles and templates (procedural)")
+    p.add_argument("--styles-dir", type=Path, default=None,
+                   help="default: assets/styles/building")
+    p.add_argument("--templates-dir", type=Path, default=None,
+                   help="default: assets/templates/building")
+    p.add_argument("--resolution", type=int, default=256, help="fine grid side (default 256)")
+    p.set_defaults(func=run)
+
+
+def _add_detailize(sub) -> None:
+    def run(args: argparse.Namespace) -> None:
+        from shaddr_core.detailize import detailize_file
+
+        geometry = args.style if args.geometry_style is None else args.geometry_style
+        texture = args.style if args.texture_style is None else args.texture_style
+        timings = detailize_file(args.input, args.output, args.category, geometry, texture,
+                                 args.checkpoint, args.device)
+        print(f"wrote {args.output} (network {timings['network_ms']:.0f} ms)")
+
+    p = sub.add_parser("detailize", help="coarse voxels -> detailed, coloured mesh")
+    p.add_argument("input", type=Path, help="coarse shape: .vox, .binvox or .npz")
+    p.add_argument("--category", required=True, choices=sorted(CATEGORIES))
+    p.add_argument("--style", type=int, default=0, metavar="N",
+                   help="style index for geometry and texture (default 0)")
+    p.add_argument("--geometry-style", type=int, default=None, metavar="N",
+                   help="geometry style index (default: --style)")
+    p.add_argument("--texture-style", type=int, default=None, metavar="N",
+                   help="texture style index (default: --style)")
+    p.add_argument("-o", "--output", type=Path, required=True,
+                   help=".glb, .ply or .obj mesh, or .npz (the fine result as a style shape)")
+    p.add_argument("--checkpoint", type=Path, default=None,
+                   help="model file or folder (default: the bundled checkpoints/<category>)")
+    p.add_argument("--device", choices=("cpu", "cuda"), default=None,
+                   help="default: CUDA when available")
+    p.set_defaults(func=run)
+
+
+def _add_bench(sub) -> None:
+    def run(args: argparse.Namespace) -> None:
+        import json
+
+        from shaddr_core.bench import run_bench
+
+        result = run_bench(args.category, args.checkpoint, args.paper_size, args.shapes,
+                           args.repeats, args.device)
+        if args.json:
+            print(json.dumps(result, indent=2))
+        else:
+            for key, value in result.items():
+                print(f"{key}: {value}")
+
+    p = sub.add_parser("bench", help="time detailization, meshing and incremental edits")
+    p.add_argument("--category", required=True, choices=sorted(CATEGORIES))
+    p.add_argument("--json", action="store_true", help="print the figures as JSON")
+    p.add_argument("--paper-size", action="store_true",
+                   help="time an untrained model of the authors' network size")
+    p.add_argument("--checkpoint", type=Path, default=None,
+                   help="model to time (default: the bundled one, else an untrained CPU preset)")
+    p.add_argument("--shapes", type=int, default=4, help="coarse shapes to time (default 4)")
+    p.add_argument("--repeats", type=int, default=3, help="timed passes per shape (default 3)")
+    p.add_argument("--device", choices=("cpu", "cuda"), default=None,
+                   help="default: CUDA when available")
+    p.set_defaults(func=run)
+
+
+def _add_evaluate(sub) -> None:
+    def run(args: argparse.Namespace) -> None:
+        import json
+
+        from shaddr_core.evaluate import EvalSettings, evaluate, format_table
+
+        settings = EvalSettings(args.patches, args.patches, args.candidates, args.seed)
+        result = evaluate(args.category, args.checkpoint, args.ablation, args.content,
+                          args.limit, settings, args.device)
+        if args.out is not None:
+            args.out.parent.mkdir(parents=True, exist_ok=True)
+            args.out.write_text(json.dumps(result, indent=1))
+        if args.json:
+            print(json.dumps({k: v for k, v in result.items() if k != "outputs"}, indent=2))
+        else:
+            print(format_table(result))
+
+    p = sub.add_parser("evaluate", help="metrics of the model, the baselines and the ground "
+                                        "truth over the test content shapes")
+    p.add_argument("--category", required=True, choices=sorted(CATEGORIES))
+    p.add_argument("--checkpoint", type=Path, default=None,
+                   help="model file or folder (default: the bundled one, if any)")
+    p.add_argument("--ablation", type=Path, default=None,
+                   help="a second model, e.g. the single-resolution ablation")
+    p.add_argument("--content", type=Path, default=None,
+                   help="prepared content folder (default: what `prepare` writes)")
+    p.add_argument("--limit", type=int, default=None, metavar="N",
+                   help="evaluate the first N test shapes only")
+    p.add_argument("--patches", type=int, default=1000, metavar="N",
+                   help="surface (and facade) patches per output (default 1000)")
+    p.add_argument("--candidates", type=int, default=2000, metavar="N",
+                   help="candidate patches per style, on its surface and on its walls each "
+                        "(default 2000)")
+    p.add_argument("--seed", type=int, default=0, help="patch sampling seed (default 0)")
+    p.add_argument("--json", action="store_true", help="print the figures as JSON")
+    p.add_argument("--out", type=Path, default=None,
+                   help="also write the full result (with every output's figures) as JSON")
+    p.add_argument("--device", choices=("cpu", "cuda"), default=None,
+                   help="default: CUDA when available")
+    p.set_defaults(func=run)
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="shaddr-core",
@@ -37,6 +245,14 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("info", help="categories, paths and version")
     p.set_defaults(func=_cmd_info)
+    _add_import_style(sub)
+    _add_show(sub)
+    _add_train(sub)
+    _add_prepare(sub)
+    _add_build_styles(sub)
+    _add_detailize(sub)
+    _add_bench(sub)
+    _add_evaluate(sub)
     return parser
 
 

@@ -1,0 +1,65 @@
+"""ShaDDR's losses (paper, supplement section 2): masked least-squares GAN and reconstruction.
+
+A discriminator output ``d`` is (B, 1 + n_styles, ...): channel 0 the global branch, channel
+1 + s the branch of style s. Every GAN term is ``||(d - target) * M||^2 / ||M||_1`` per sample
+(masks are 0/1), averaged over the batch; the style term uses the branch of each sample's own
+style. The weights alpha (style branch), beta (reconstruction) and gamma (the K/2 resolution)
+come from ``categories.Category``.
+"""
+
+from __future__ import annotations
+
+import torch
+
+
+def _per_sample_sum(x: torch.Tensor) -> torch.Tensor:
+    return x.flatten(1).sum(dim=1)
+
+
+def masked_square(d: torch.Tensor, target: float, mask: torch.Tensor) -> torch.Tensor:
+    """``||(d - target) * mask||^2 / ||mask||_1``, per sample, batch mean (0 for an empty mask).
+
+    d : (B, 1, ...) one branch; mask : (B, 1, ...) or broadcastable, 0/1
+    """
+    mask = mask.to(d.dtype)
+    num = _per_sample_sum(((d - target) * mask) ** 2)
+    den = _per_sample_sum(mask.expand_as(d)).clamp(min=1.0)
+    return (num / den).mean()
+
+
+def branches(d: torch.Tensor, style: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+    """The global branch and each sample's style branch: d (B, 1 + S, ...), style (B,) long
+    -> two (B, 1, ...) tensors."""
+    index = (1 + style).view(-1, *([1] * (d.dim() - 1))).expand(-1, 1, *d.shape[2:])
+    return d[:, :1], d.gather(1, index)
+
+
+def discriminator_loss(
+    d: torch.Tensor, style: torch.Tensor, mask: torch.Tensor, real: bool
+) -> torch.Tensor:
+    """One side of L_D (one resolution or view): global + style branch, pulled to 1 for real
+    samples, to 0 for generated ones. L_D = this(real) + this(fake)."""
+    target = 1.0 if real else 0.0
+    glob, own = branches(d, style)
+    return masked_square(glob, target, mask) + masked_square(own, target, mask)
+
+
+def generator_gan_loss(
+    d_fake: torch.Tensor, style: torch.Tensor, mask: torch.Tensor, alpha: float
+) -> torch.Tensor:
+    """L_G = global + alpha * style, both pulling the fake towards 1 under its mask."""
+    glob, own = branches(d_fake, style)
+    return masked_square(glob, 1.0, mask) + alpha * masked_square(own, 1.0, mask)
+
+
+def reconstruction_loss(pred: torch.Tensor, target: torch.Tensor) -> torch.Tensor:
+    """``||pred - target||^2 / |target|`` where |target| is the spatial size (volume or image
+    area), summed over channels, batch mean.
+
+    pred, target : (B, C, ...) same shape
+    """
+    if pred.shape != target.shape:
+        raise ValueError(f"reconstruction: shapes differ: {tuple(pred.shape)} vs "
+                         f"{tuple(target.shape)}")
+    area = target[0, 0].numel()
+    return (_per_sample_sum((pred - target) ** 2) / area).mean()

@@ -1,0 +1,228 @@
+"""The valid-convolution generator shared by geometry and texture (x8 upsampling).
+
+Layout (the paper's, widths and depths from ``GeneratorConfig``):
+
+    coarse (B, 1, D, H, W)
+      backbone: Conv3d k3 (dilation d_i) + code bias + LeakyReLU, at coarse resolution
+      head, 3 stages: ConvTranspose3d k4 s2 + bias + LeakyReLU, then Conv3d k3 + bias + LeakyReLU
+        after stage 2 (x4) an optional output conv -> "half"; after stage 3 (x8) -> "fine"
+
+Every convolution is valid (no padding), so an output voxel depends only on the input inside
+its receptive field, never on where the crop starts. The *crop plan* drops a few voxels after
+some layers so that every output is aligned to coarse voxels:
+
+    input (B, 1, n0 + 2h, n1 + 2h, n2 + 2h) coarse, h = ``halo``
+    -> "fine" (B, C, 8 n0, 8 n1, 8 n2): coarse voxel h + i -> fine voxels [8i, 8i + 8)
+    -> "half" (B, C, 4 n0, 4 n1, 4 n2): coarse voxel h + i -> voxels [4i, 4i + 4)
+
+so a full pass and a pass over any sub-box (padded by the halo) give the same numbers.
+Output convs compute ``out_width`` (8) channels and keep the first ones: a 1- or 3-channel conv
+at 256^3 hits a slow oneDNN kernel on CPU.
+
+The forward is split at the backbone so that an inference engine can cache backbone features
+(coarse resolution, ``backbone_halo`` voxels in from the input) and rerun only the head over a
+changed box: ``head`` maps features ``(m + 2 head_halo)`` -> outputs ``(8m)``, same alignment.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import torch
+import torch.nn.functional as F
+from torch import nn
+
+from shaddr_core.nets.layers import LEAK, BiasedConv, crop3d, soft_clamp
+
+
+@dataclass(frozen=True)
+class GeneratorConfig:
+    """Widths and depths of a generator (geometry or texture)."""
+
+    backbone_channels: tuple[int, ...] = (32, 64, 128, 256, 512)
+    """Output channels of the coarse-resolution convs (the paper: 32 .. 512)."""
+    dilations: tuple[int, ...] = (1, 2, 2, 1, 1)
+    """Dilation of each backbone conv; their sum is the backbone's halo in coarse voxels."""
+    head_channels: tuple[tuple[int, ...], ...] = ((256, 128), (64, 64), (32, 32))
+    """Per x2 stage: the transposed conv's channels, then one entry per k3 conv after it."""
+    out_width: int = 8
+    """Channels the output convs compute before slicing (8 avoids a slow CPU kernel)."""
+
+    def __post_init__(self) -> None:
+        if len(self.backbone_channels) != len(self.dilations) or not self.dilations:
+            raise ValueError("backbone_channels and dilations must be non-empty, equal length")
+        if len(self.head_channels) != 3 or any(len(s) < 2 for s in self.head_channels):
+            raise ValueError("head_channels: 3 stages, each a transposed conv + >= 1 conv")
+
+    @classmethod
+    def from_dict(cls, d: dict) -> GeneratorConfig:
+        return cls(
+            backbone_channels=tuple(d["backbone_channels"]),
+            dilations=tuple(d["dilations"]),
+            head_channels=tuple(tuple(s) for s in d["head_channels"]),
+            out_width=d["out_width"],
+        )
+
+
+@dataclass
+class LayerPlan:
+    """Where one layer's output sits: scale (1 coarse .. 8 fine), offset in fine units after
+    the crop (relative to the input of the part it belongs to), voxels cropped per side."""
+
+    name: str
+    scale: int
+    offset: int = 0
+    crop: int = 0
+    growth: int = 0
+    taps: list[str] = field(default_factory=list)
+
+
+class ValidGenerator(nn.Module):
+    """Coarse crop padded by ``halo`` -> aligned outputs at x8 (and x4); see the module doc.
+
+    out_channels : channels of the "fine" (and "half") output.
+    half_output : also produce the x4 output (geometry).
+    """
+
+    def __init__(self, cfg: GeneratorConfig, out_channels: int, half_output: bool) -> None:
+        super().__init__()
+        if out_channels > cfg.out_width:
+            raise ValueError(f"out_channels {out_channels} > out_width {cfg.out_width}")
+        self.cfg = cfg
+        self.out_channels = out_channels
+        self.backbone_layers = nn.ModuleList()
+        c = 1
+        for ch, d in zip(cfg.backbone_channels, cfg.dilations, strict=True):
+            self.backbone_layers.append(BiasedConv(c, ch, dilation=d))
+            c = ch
+        self.head_layers = nn.ModuleList()
+        head_scales = []
+        for stage, chans in enumerate(cfg.head_channels):
+            self.head_layers.append(BiasedConv(c, chans[0], up=True))
+            c = chans[0]
+            for ch in chans[1:]:
+                self.head_layers.append(BiasedConv(c, ch))
+                c = ch
+            head_scales += [2 ** (stage + 1)] * len(chans)
+        # Output convs by output name ("half" cannot be a module attribute name).
+        self.outputs = nn.ModuleDict()
+        self.outputs["to_fine"] = nn.Conv3d(cfg.head_channels[2][-1], cfg.out_width, 3)
+        if half_output:
+            self.outputs["to_half"] = nn.Conv3d(cfg.head_channels[1][-1], cfg.out_width, 3)
+        self._plan(head_scales, half_output)
+
+    # ----- crop plan -------------------------------------------------------------------------
+
+    def _plan(self, head_scales: list[int], half_output: bool) -> None:
+        """Work out the halo and the crop after each layer (see the module doc)."""
+        chain = [LayerPlan(f"backbone{i}", 1) for i in range(len(self.backbone_layers))]
+        chain += [LayerPlan(f"head{i}", s) for i, s in enumerate(head_scales)]
+        layers = list(self.backbone_layers) + list(self.head_layers)
+        scale_in = 1
+        for p, layer in zip(chain, layers, strict=True):
+            p.growth = layer.growth(scale_in)
+            scale_in = p.scale
+        last_of_stage2 = len(self.backbone_layers) + sum(len(s) for s in self.cfg.head_channels[:2])
+        chain[-1].taps.append("fine")
+        if half_output:
+            chain[last_of_stage2 - 1].taps.append("half")
+        tap_scale = {"fine": 8, "half": 4}
+        tap_growth = {k: 8 // s for k, s in tap_scale.items()}  # one k3 conv at that scale
+
+        natural = 0
+        worst = 0
+        for p in chain:
+            natural += p.growth
+            for t in p.taps:
+                worst = max(worst, natural + tap_growth[t])
+        halo = -(-worst // 8)
+        target = 8 * halo
+        # Backwards: the latest each layer's output may start so every output can reach target.
+        allowed = [0] * len(chain)
+        for i in range(len(chain) - 1, -1, -1):
+            limits = [target - tap_growth[t] for t in chain[i].taps]
+            if i + 1 < len(chain):
+                limits.append(allowed[i + 1] - chain[i + 1].growth)
+            allowed[i] = min(limits)
+        # Forwards: crop as early as the layer's own voxel size allows.
+        offset = 0
+        for i, p in enumerate(chain):
+            offset += p.growth
+            unit = 8 // p.scale
+            p.crop = (allowed[i] - offset) // unit
+            offset += p.crop * unit
+            p.offset = offset
+        self.tap_crop: dict[str, int] = {}
+        for p in chain:
+            for t in p.taps:
+                rest = target - (p.offset + tap_growth[t])
+                unit = 8 // tap_scale[t]
+                if rest < 0 or rest % unit:
+                    raise AssertionError(f"crop plan cannot align output {t!r}")
+                self.tap_crop[t] = rest // unit
+        self.halo = halo
+        """Coarse voxels of input context needed on each side of the output region."""
+        n_back = len(self.backbone_layers)
+        self.backbone_halo = chain[n_back - 1].offset // 8
+        """Coarse voxels the backbone eats per side (backbone features start there)."""
+        self.head_halo = halo - self.backbone_halo
+        """Coarse voxels of backbone features the head needs per side."""
+        # Head offsets are relative to the backbone's output.
+        for p in chain[n_back:]:
+            p.offset -= 8 * self.backbone_halo
+        self.plan = chain
+        self.tap_scale = tap_scale
+
+    # ----- forward ---------------------------------------------------------------------------
+
+    def backbone(self, coarse: torch.Tensor, code: torch.Tensor) -> torch.Tensor:
+        """coarse : (B, 1, D, H, W) float occupancy; code : (B, 8) or a (B, 8, D, H, W) field.
+
+        Returns features (B, C, D - 2b, H - 2b, W - 2b), b = ``backbone_halo``.
+        """
+        x = coarse
+        n_back = len(self.backbone_layers)
+        for layer, p in zip(self.backbone_layers, self.plan[:n_back], strict=True):
+            x = F.leaky_relu(layer(x, code, 1, p.offset), LEAK, inplace=True)
+            x = crop3d(x, p.crop)
+        return x
+
+    def head(self, feat: torch.Tensor, code: torch.Tensor) -> dict[str, torch.Tensor]:
+        """feat : (B, C, m0 + 2e, ...) backbone features, e = ``head_halo``; code : (B, 8) or a
+        (B, 8, *feat.shape[2:]) field aligned with ``feat``.
+
+        Returns {"fine": (B, out_channels, 8 m0, ...), "half": (B, out_channels, 4 m0, ...)}
+        after the soft clamp, before any mask.
+        """
+        out: dict[str, torch.Tensor] = {}
+        x = feat
+        plans = self.plan[len(self.backbone_layers):]
+        for layer, p in zip(self.head_layers, plans, strict=True):
+            x = F.leaky_relu(layer(x, code, p.scale, p.offset), LEAK, inplace=True)
+            x = crop3d(x, p.crop)
+            for t in p.taps:
+                # out_width (8) channels computed, the first out_channels kept
+                y = self.outputs["to_" + t](x)[:, : self.out_channels]
+                out[t] = soft_clamp(crop3d(y, self.tap_crop[t]))
+        return out
+
+    def head_code(self, code: torch.Tensor) -> torch.Tensor:
+        """The part of a code field the head sees (a vector passes through)."""
+        if code.dim() == 2:
+            return code
+        b = self.backbone_halo
+        return code[:, :, b:-b, b:-b, b:-b]
+
+    def check_input(self, coarse: torch.Tensor) -> None:
+        if coarse.dim() != 5 or coarse.shape[1] != 1:
+            raise ValueError(f"coarse: expected (B, 1, D, H, W), got {tuple(coarse.shape)}")
+        if min(coarse.shape[2:]) <= 2 * self.halo:
+            raise ValueError(
+                f"coarse: each side must exceed 2 * halo = {2 * self.halo}, "
+                f"got {tuple(coarse.shape[2:])}"
+            )
+
+
+def count_parameters(module: nn.Module) -> int:
+    """Number of trainable scalars."""
+    return sum(p.numel() for p in module.parameters() if p.requires_grad)

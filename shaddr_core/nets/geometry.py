@@ -1,0 +1,44 @@
+"""The geometry generator: coarse occupancy + geometry code -> occupancy at x4 and x8."""
+
+from __future__ import annotations
+
+import torch
+import torch.nn.functional as F
+
+from shaddr_core.nets.generator import GeneratorConfig, ValidGenerator
+
+
+def output_mask(coarse: torch.Tensor, halo: int, scale: int) -> torch.Tensor:
+    """The generator mask of the output region, in torch (same as ``masks.generator_mask``).
+
+    coarse : (B, 1, n0 + 2h, ...) float occupancy padded by ``halo`` (>= 1).
+    Returns (B, 1, scale n0, ...): the coarse input dilated by one voxel (3^3 max-pool),
+    cropped to the output region and nearest-upsampled by ``scale``.
+    """
+    m = F.max_pool3d(coarse, 3, stride=1)  # (B, 1, n + 2h - 2, ...)
+    c = halo - 1
+    if c:
+        m = m[:, :, c:-c, c:-c, c:-c]
+    for dim in (2, 3, 4):
+        m = m.repeat_interleave(scale, dim=dim)
+    return m
+
+
+class GeometryGenerator(ValidGenerator):
+    """``forward(coarse, code)`` -> {"fine": (B, 1, 8n..), "half": (B, 1, 4n..)}, masked.
+
+    coarse : (B, 1, n0 + 2h, n1 + 2h, n2 + 2h) float occupancy (0/1), h = ``halo``; voxels
+        outside the shape's grid are 0.
+    code : (B, 8) geometry code, or a (B, 8, *coarse.shape[2:]) field aligned with ``coarse``.
+    Outputs are soft-clamped to about [0, 1] and multiplied by the generator mask; coarse voxel
+    ``h + i`` maps to "fine" voxels [8i, 8i + 8) and "half" voxels [4i, 4i + 4).
+    """
+
+    def __init__(self, cfg: GeneratorConfig) -> None:
+        super().__init__(cfg, out_channels=1, half_output=True)
+
+    def forward(self, coarse: torch.Tensor, code: torch.Tensor) -> dict[str, torch.Tensor]:
+        self.check_input(coarse)
+        out = self.head(self.backbone(coarse, code), self.head_code(code))
+        return {k: v * output_mask(coarse, self.halo, self.tap_scale[k]).to(v.dtype)
+                for k, v in out.items()}

@@ -1,0 +1,115 @@
+"""Building blocks shared by the generators: soft clamp, code bias, crops.
+
+Spatial bookkeeping is done in *fine units* (1/8 of a coarse voxel): a layer at scale ``s``
+(1 = coarse, 2, 4, 8 = fine) has voxels ``8 / s`` fine units wide, and its ``offset`` is where
+its first voxel starts, relative to the first voxel of the network part's input.
+"""
+
+from __future__ import annotations
+
+import torch
+import torch.nn.functional as F
+from torch import nn
+
+CODE_DIM = 8
+"""Size of a style code (geometry and texture alike)."""
+
+LEAK = 0.02
+"""Negative slope of every LeakyReLU."""
+
+
+def soft_clamp(x: torch.Tensor, slope: float = 0.002) -> torch.Tensor:
+    """Piecewise linear clamp: slope 1 on [0, 1], ``slope`` outside (keeps a gradient)."""
+    hard = x.clamp(0.0, 1.0)
+    return hard + slope * (x - hard)
+
+
+def crop3d(x: torch.Tensor, c: int) -> torch.Tensor:
+    """Drop ``c`` voxels from each side of the three spatial dims of ``(B, C, D, H, W)``."""
+    if c == 0:
+        return x
+    return x[:, :, c:-c, c:-c, c:-c]
+
+
+def code_bias(
+    linear: nn.Linear, code: torch.Tensor, scale: int, offset: int, size: tuple[int, int, int]
+) -> torch.Tensor:
+    """The per-channel bias ``W z`` of one layer, shaped to broadcast onto its output.
+
+    code : (B, 8) vector, or (B, 8, D, H, W) field at coarse resolution whose voxel 0 is the
+        first coarse voxel of the network part's input.
+    scale : the layer's resolution over the coarse one (1, 2, 4 or 8).
+    offset : the layer output's first voxel in fine units (a multiple of ``8 // scale``).
+    size : the layer output's spatial size in its own voxels.
+    Returns (B, C, 1, 1, 1) for a vector, (B, C, *size) for a field (nearest upsampling).
+    """
+    if code.dim() == 2:  # (B, 8)
+        return linear(code)[:, :, None, None, None]
+    # (B, 8, D, H, W) -> (B, C, D, H, W) at coarse resolution, then nearest-upsample the part
+    # covering this layer's output to its own resolution.
+    bias = F.conv3d(code, linear.weight[:, :, None, None, None])
+    start = offset // (8 // scale)  # first output voxel, in this layer's voxels
+    for dim, n in zip((2, 3, 4), size, strict=True):
+        c0 = start // scale
+        c1 = (start + n - 1) // scale + 1
+        part = bias.narrow(dim, c0, c1 - c0)
+        if scale > 1:
+            part = part.repeat_interleave(scale, dim=dim)
+        bias = part.narrow(dim, start - c0 * scale, n)
+    return bias
+
+
+class BiasedConv(nn.Module):
+    """A valid 3D convolution (or k4 s2 transposed convolution) plus the style-code bias.
+
+    ``up=False``: Conv3d k3 with a dilation, no padding: the output is ``2 * dilation`` voxels
+    smaller per dim. ``up=True``: the transposed conv k4 s2 of the paper (written there with
+    padding 1). With padding 1 the children of input voxel ``j`` are outputs ``2j, 2j + 1`` and
+    they read inputs ``j - 1 .. j + 1`` only; the fully valid ones are the children of inputs
+    ``1 .. m - 2``, i.e. the padding-1 output minus 2 voxels per side, which is exactly what
+    padding 3 computes: input ``(m,)`` -> ``(2(m - 2),)``, input ``j`` -> outputs
+    ``[2(j - 1), 2j)``. The output starts one input voxel later than the input.
+    """
+
+    def __init__(
+        self, c_in: int, c_out: int, *, dilation: int = 1, up: bool = False, coded: bool = True
+    ) -> None:
+        super().__init__()
+        self.up = up
+        if up:
+            self.conv: nn.Module = nn.ConvTranspose3d(c_in, c_out, 4, stride=2, padding=3)
+        else:
+            self.conv = nn.Conv3d(c_in, c_out, 3, dilation=dilation)
+        self.dilation = dilation
+        self.code = nn.Linear(CODE_DIM, c_out, bias=False) if coded else None
+        if self.code is not None:
+            # The spread that concatenating the code to the input would start with: the sum of
+            # k^3 default-initialised taps of a conv with fan-in k^3 (c_in + 8).
+            nn.init.normal_(self.code.weight, std=(3 * (c_in + CODE_DIM)) ** -0.5)
+
+    def growth(self, scale_in: int) -> int:
+        """How much later (fine units) the output starts than the input."""
+        if self.up:
+            return 8 // scale_in  # one input voxel
+        return self.dilation * (8 // scale_in)
+
+    def _conv(self, x: torch.Tensor, bias: torch.Tensor) -> torch.Tensor:
+        if self.up:
+            return F.conv_transpose3d(x, self.conv.weight, bias, stride=2, padding=3)
+        return F.conv3d(x, self.conv.weight, bias, dilation=self.dilation)
+
+    def forward(
+        self, x: torch.Tensor, code: torch.Tensor | None, scale: int, offset: int
+    ) -> torch.Tensor:
+        """x : (B, C_in, D, H, W) -> (B, C_out, D', H', W') before the activation.
+
+        ``scale`` and ``offset`` describe this layer's *output* (see ``code_bias``).
+        """
+        if self.code is None or code is None:
+            return self._conv(x, self.conv.bias)
+        if code.dim() == 2 and code.shape[0] == 1:
+            # One vector code: fold W z into the conv's own bias, which costs nothing (a
+            # separate broadcast add over a 256^3 activation costs as much as the conv).
+            return self._conv(x, self.conv.bias + self.code(code)[0])
+        y = self._conv(x, self.conv.bias)
+        return y + code_bias(self.code, code, scale, offset, tuple(y.shape[2:])).to(y.dtype)

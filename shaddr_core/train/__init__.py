@@ -1,0 +1,1 @@
+"""Training: presets, data crops, the geometry and texture phases, checkpoints, DDP."""

@@ -1,0 +1,155 @@
+"""Checkpoints: the full training state, and the slim model file inference loads.
+
+Both are ``torch.save`` files of plain containers and tensors (loadable with
+``weights_only=True``), written atomically: to a temporary file in the same folder, flushed to
+disk, then ``os.replace``d over the old one, so a kill at any moment leaves either the old or
+the new file, never a broken one.
+
+Training checkpoint (``checkpoint.pt``): ``format``, ``version``, ``category`` (dict),
+``preset`` (dict), ``style_names``, ``world_size``, and per phase ("geometry", "texture") a dict
+with ``step``, ``models`` (state dicts), ``training`` (discriminators and optimizers) and
+``rng`` (one numpy generator state per DDP rank), plus ``torch_rng``.
+
+Model file (``model.pt``): ``format``, ``version``, ``category``, ``preset`` (only the generator
+configs are needed), ``style_names``, ``steps`` and ``models`` with ``geometry_generator``,
+``geometry_codes`` and, once trained, ``texture_generator``, ``texture_codes``.
+"""
+
+from __future__ import annotations
+
+import io
+import os
+from dataclasses import dataclass
+from pathlib import Path
+
+import torch
+
+from shaddr_core.categories import Category
+from shaddr_core.errors import CheckpointError
+from shaddr_core.nets import GeometryGenerator, TextureGenerator
+from shaddr_core.train.presets import TrainPreset
+
+CHECKPOINT_FORMAT = "shaddr-checkpoint"
+MODEL_FORMAT = "shaddr-model"
+VERSION = 1
+
+CHECKPOINT_NAME = "checkpoint.pt"
+MODEL_NAME = "model.pt"
+
+
+def atomic_save(obj: dict, path: Path) -> None:
+    """``torch.save`` to ``path`` so that no reader ever sees a half-written file."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    buffer = io.BytesIO()
+    torch.save(obj, buffer)
+    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
+    try:
+        with open(tmp, "wb") as f:
+            f.write(buffer.getbuffer())
+            f.flush()
+            os.fsync(f.fileno())
+        os.replace(tmp, path)
+    finally:
+        tmp.unlink(missing_ok=True)
+
+
+def _load(path: Path, *expected: str) -> dict:
+    path = Path(path)
+    if not path.is_file():
+        raise CheckpointError(path, "no such file")
+    try:
+        obj = torch.load(path, map_location="cpu", weights_only=True)
+    except Exception as exc:  # torch raises many types for a corrupt file
+        raise CheckpointError(path, f"cannot be read (corrupt or not a checkpoint): {exc}") \
+            from None
+    if not isinstance(obj, dict) or obj.get("format") not in expected:
+        found = obj.get("format") if isinstance(obj, dict) else type(obj).__name__
+        raise CheckpointError(path, f"is {found!r}, expected a {' or '.join(expected)} file")
+    if obj.get("version") != VERSION:
+        raise CheckpointError(path, f"version {obj.get('version')} is not readable by this "
+                                    f"program (reads {VERSION})")
+    return obj
+
+
+def load_checkpoint(path: Path) -> dict:
+    """A training checkpoint, its format and version checked."""
+    return _load(path, CHECKPOINT_FORMAT)
+
+
+def new_checkpoint(category: Category, preset: TrainPreset, style_names: list[str],
+                   world_size: int) -> dict:
+    """An empty training checkpoint for this run."""
+    return {
+        "format": CHECKPOINT_FORMAT,
+        "version": VERSION,
+        "category": category.to_dict(),
+        "preset": preset.to_dict(),
+        "style_names": list(style_names),
+        "world_size": world_size,
+        "phases": {},
+    }
+
+
+def model_from_checkpoint(ckpt: dict) -> dict:
+    """The model file's content from a training checkpoint (generators and codes only)."""
+    models: dict = {}
+    steps: dict = {}
+    for phase, state in ckpt["phases"].items():
+        models.update(state["models"])
+        steps[phase] = state["step"]
+    return {
+        "format": MODEL_FORMAT,
+        "version": VERSION,
+        "category": ckpt["category"],
+        "preset": ckpt["preset"],
+        "style_names": ckpt["style_names"],
+        "steps": steps,
+        "models": models,
+    }
+
+
+@dataclass
+class Model:
+    """Trained generators and code tables, rebuilt from a model file (eval mode, CPU).
+
+    geometry_codes, texture_codes : (n_styles, 8); texture parts are None before the texture
+    phase has run.
+    """
+
+    category: Category
+    preset: TrainPreset
+    style_names: list[str]
+    steps: dict
+    geometry: GeometryGenerator
+    geometry_codes: torch.Tensor
+    texture: TextureGenerator | None
+    texture_codes: torch.Tensor | None
+
+
+def load_model(path: Path) -> Model:
+    """Rebuild the generators from a model file (or a training checkpoint) alone."""
+    path = Path(path)
+    obj = _load(path, MODEL_FORMAT, CHECKPOINT_FORMAT)
+    if obj["format"] == CHECKPOINT_FORMAT:
+        obj = model_from_checkpoint(obj)
+    try:
+        preset = TrainPreset.from_dict(obj["preset"])
+        category = Category(**obj["category"])
+        models = obj["models"]
+        geometry = GeometryGenerator(preset.geometry)
+        geometry.load_state_dict(models["geometry_generator"])
+        geometry_codes = models["geometry_codes"]["table"]
+        texture = texture_codes = None
+        if "texture_generator" in models:
+            texture = TextureGenerator(preset.texture)
+            texture.load_state_dict(models["texture_generator"])
+            texture_codes = models["texture_codes"]["table"]
+    except (KeyError, TypeError, RuntimeError, ValueError) as exc:
+        raise CheckpointError(path, f"incomplete or mismatched model: {exc}") from None
+    for net in (geometry, texture):
+        if net is not None:
+            net.eval()
+    return Model(category, preset, list(obj["style_names"]), dict(obj["steps"]), geometry,
+                 geometry_codes, texture, texture_codes)
+

@@ -1,0 +1,215 @@
+"""Training data: style shapes prepared once, then crops of styles and content shapes.
+
+A crop is a box of coarse voxels ``[lo, lo + n)`` (random and containing surface, or a whole
+shape's bounding box plus a margin), padded by the generator's halo for the generator input.
+The matching fine blocks of a style (targets, colours) are ``[8 lo, 8 (lo + n))``. Everything
+outside a grid counts as empty.
+"""
+
+from __future__ import annotations
+
+import logging
+from dataclasses import dataclass
+
+import numpy as np
+import torch
+
+from shaddr_core.errors import GridError
+from shaddr_core.masks import discriminator_mask
+from shaddr_core.nets.discriminators import output_size
+from shaddr_core.shapes import StyleShape
+from shaddr_core.voxels import (
+    bounding_box,
+    crop_box,
+    downsample_max,
+    gaussian_smooth,
+    surface_voxels,
+)
+
+log = logging.getLogger(__name__)
+
+UPSAMPLE = 8
+"""Fine voxels per coarse voxel (K / k)."""
+
+MASK_MARGIN = {"fine": 1, "half": 2}
+"""Coarse voxels the rf18 discriminator masks drop per side at K and K/2 (see masks.py)."""
+
+
+@dataclass
+class StyleData:
+    """A style shape cut to its bounding box (plus a margin), with its training targets.
+
+    coarse : (k0, k1, k2) bool, the fine occupancy max-pooled x8
+    occupancy : (8 k0, 8 k1, 8 k2) bool
+    colors : (8 k0, 8 k1, 8 k2, 3) uint8
+    target_fine : (8 k0, ...) float32, occupancy after a Gaussian filter, sigma 1
+    target_half : (4 k0, ...) float32, occupancy max-pooled x2, then sigma 1
+    """
+
+    name: str
+    coarse: np.ndarray
+    occupancy: np.ndarray
+    colors: np.ndarray
+    target_fine: np.ndarray
+    target_half: np.ndarray
+
+
+def prepare_style(style: StyleShape, margin: int = 2) -> StyleData:
+    """Cut ``style`` to its coarse bounding box plus ``margin`` coarse voxels and smooth it.
+
+    The margin (16 fine voxels for 2) is wider than the Gaussian's reach (4 sigma), so the
+    targets equal those of the whole grid.
+    """
+    if style.resolution % UPSAMPLE:
+        raise GridError(f"style {style.name!r}: resolution {style.resolution} is not a "
+                        f"multiple of {UPSAMPLE}")
+    coarse = downsample_max(style.occupancy, UPSAMPLE)
+    lo, hi = bounding_box(coarse)
+    lo, hi = lo - margin, hi + margin
+    occ, _ = crop_box(style.occupancy, UPSAMPLE * lo, UPSAMPLE * hi)
+    colors, _ = crop_box(style.colors, UPSAMPLE * lo, UPSAMPLE * hi)
+    return StyleData(
+        name=style.name,
+        coarse=downsample_max(occ, UPSAMPLE),
+        occupancy=occ,
+        colors=colors,
+        target_fine=gaussian_smooth(occ, 1.0),
+        target_half=gaussian_smooth(downsample_max(occ, 2), 1.0),
+    )
+
+
+@dataclass
+class Crop:
+    """One training sample (batch of one), as tensors on the training device.
+
+    coarse : (1, 1, n0 + 2h, ...) float, the generator input
+    coarse_box : (n0, n1, n2) bool numpy, the crop itself (for image masks)
+    mask_fine, mask_half : (1, 1, o0, ...) float, discriminator masks at K and K/2
+    style : (1,) long; for a style crop also target_fine (1, 1, 8n0, ...), target_half
+        (1, 1, 4n0, ...) and colors (1, 3, 8n0, ...) float in [0, 1]; None for content
+    """
+
+    coarse: torch.Tensor
+    coarse_box: np.ndarray
+    mask_fine: torch.Tensor
+    mask_half: torch.Tensor
+    style: torch.Tensor | None = None
+    target_fine: torch.Tensor | None = None
+    target_half: torch.Tensor | None = None
+    colors: torch.Tensor | None = None
+
+
+def share(n: int, rank: int, world: int) -> list[int]:
+    """The indices of ``n`` items that DDP rank ``rank`` of ``world`` trains on (disjoint,
+    together all of them; every rank gets at least one when ``n >= world``)."""
+    return list(range(rank, n, world))
+
+
+class CropSampler:
+    """Random crops of styles and content shapes, from one seeded numpy generator.
+
+    styles : prepared style shapes; contents : coarse (k, k, k) bool grids (this rank's share)
+    halo : the generator's halo (coarse voxels of context around a crop)
+    crop : side of random crops with surface, or None for whole shapes plus ``margin``
+    mask_dilation : cube radius of the K discriminator mask's dilation (1 at 32 -> 256)
+    symmetric : crops cover only the upper half along z (z >= the middle of the shape's
+        bounding box, its mirror plane), which is the half a symmetric category generates
+    """
+
+    def __init__(
+        self,
+        styles: list[StyleData],
+        contents: list[np.ndarray],
+        halo: int,
+        crop: int | None,
+        margin: int,
+        mask_dilation: int,
+        rng: np.random.Generator,
+        device: torch.device,
+        symmetric: bool = False,
+    ) -> None:
+        if not styles or not contents:
+            raise GridError("training needs at least one style shape and one content shape")
+        low = 2 * MASK_MARGIN["half"] + 1
+        if crop is not None and crop < low:
+            raise GridError(f"crop: expected a side >= {low} (the K/2 discriminator mask)")
+        self.styles = styles
+        self.contents = contents
+        self.halo = halo
+        self.crop = crop
+        self.margin = margin
+        self.mask_dilation = mask_dilation
+        self.rng = rng
+        self.device = device
+        self.symmetric = symmetric
+        self._surface = [self._surface_of(s.coarse) for s in styles]
+        self._content_surface = [self._surface_of(c) for c in contents]
+
+    def _middle(self, coarse: np.ndarray) -> int:
+        lo, hi = bounding_box(coarse)
+        return int(lo[2] + hi[2]) // 2
+
+    def _surface_of(self, coarse: np.ndarray) -> np.ndarray:
+        """(n, 3) coarse surface voxels a random crop may be centred on."""
+        surface = np.argwhere(surface_voxels(coarse))
+        if self.symmetric:
+            surface = surface[surface[:, 2] >= self._middle(coarse)]
+        return surface
+
+    def _box(self, coarse: np.ndarray, surface: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        if self.crop is None:
+            lo, hi = bounding_box(coarse)
+            if self.symmetric:
+                lo[2] = self._middle(coarse)
+            lo, hi = lo - self.margin, hi + self.margin
+            low = 2 * MASK_MARGIN["half"] + 1  # small shapes still need a usable mask
+            grow = np.maximum(low - (hi - lo), 0)
+            return lo - grow // 2, hi + grow - grow // 2
+        # A surface voxel inside the part both discriminator masks keep, so that they are
+        # never empty.
+        voxel = surface[self.rng.integers(len(surface))]
+        m = MASK_MARGIN["half"]
+        lo = voxel - self.rng.integers(m, self.crop - m, size=3)
+        return lo, lo + self.crop
+
+    def _tensor(self, a: np.ndarray) -> torch.Tensor:
+        return torch.from_numpy(np.ascontiguousarray(a, np.float32)).to(self.device)
+
+    def _masks(self, box: np.ndarray) -> tuple[torch.Tensor, torch.Tensor]:
+        out = []
+        for name, scale, dil in (("fine", 8, self.mask_dilation), ("half", 4, 0)):
+            shape = tuple(output_size(scale * s) for s in box.shape)
+            m = discriminator_mask(box, shape, margin=MASK_MARGIN[name], dilation=dil)
+            out.append(self._tensor(m)[None, None])
+        return out[0], out[1]
+
+    def _coarse(self, coarse: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> Crop:
+        box, _ = crop_box(coarse, lo, hi)
+        padded, _ = crop_box(coarse, lo, hi, pad=self.halo)
+        mask_fine, mask_half = self._masks(box)
+        return Crop(self._tensor(padded)[None, None], box, mask_fine, mask_half)
+
+    def content(self, index: int | None = None) -> Crop:
+        """A crop of a content shape (random one unless ``index``)."""
+        if index is None:
+            index = int(self.rng.integers(len(self.contents)))
+        coarse = self.contents[index]
+        lo, hi = self._box(coarse, self._content_surface[index])
+        return self._coarse(coarse, lo, hi)
+
+    def random_style(self) -> int:
+        return int(self.rng.integers(len(self.styles)))
+
+    def style(self, index: int) -> Crop:
+        """A crop of style ``index``: its coarse input, targets, colours and masks."""
+        s = self.styles[index]
+        lo, hi = self._box(s.coarse, self._surface[index])
+        crop = self._coarse(s.coarse, lo, hi)
+        fine, _ = crop_box(s.target_fine, UPSAMPLE * lo, UPSAMPLE * hi)
+        half, _ = crop_box(s.target_half, 4 * lo, 4 * hi)
+        colors, _ = crop_box(s.colors, UPSAMPLE * lo, UPSAMPLE * hi)
+        crop.style = torch.tensor([index], device=self.device)
+        crop.target_fine = self._tensor(fine)[None, None]
+        crop.target_half = self._tensor(half)[None, None]
+        crop.colors = self._tensor(colors / 255.0).permute(3, 0, 1, 2)[None]
+        return crop

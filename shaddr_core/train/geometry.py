@@ -1,0 +1,137 @@
+"""The geometry phase: generator + geometry codes against a K and a K/2 discriminator.
+
+One iteration: a discriminator step (a style crop as real, a content crop detailized in that
+style as fake), a generator step (masked LSGAN: K + gamma * K/2, each global + alpha * style),
+then reconstruction steps (a style's own coarse crop and code must give back its smoothed
+fine and half targets, weight beta). Warm-up iterations do reconstruction only.
+"""
+
+from __future__ import annotations
+
+import torch
+from torch import nn
+
+from shaddr_core.categories import Category
+from shaddr_core.losses import discriminator_loss, generator_gan_loss, reconstruction_loss
+from shaddr_core.nets import GeometryGenerator, StyleCodes, geometry_discriminator
+from shaddr_core.train import ddp
+from shaddr_core.train.data import Crop, CropSampler
+from shaddr_core.train.phase import GeneratorWithCodes, Phase, frozen
+from shaddr_core.train.presets import TrainPreset
+
+
+class GeometryDiscriminators(nn.Module):
+    """The K and K/2 discriminators as one module: forward(fine, half) -> (d_fine, d_half)."""
+
+    def __init__(self, preset: TrainPreset, n_styles: int) -> None:
+        super().__init__()
+        self.fine = geometry_discriminator(preset.geometry_discriminator, n_styles)
+        self.coarser = geometry_discriminator(preset.geometry_discriminator, n_styles)
+
+    def forward(self, fine: torch.Tensor, half: torch.Tensor) -> tuple[torch.Tensor, ...]:
+        return self.fine(fine), self.coarser(half)
+
+
+class GeometryPhase(Phase):
+    name = "geometry"
+    loss_names = ("d", "g", "recon_fine", "recon_half")
+
+    def __init__(self, preset: TrainPreset, category: Category, n_styles: int,
+                 d: ddp.Dist) -> None:
+        super().__init__(preset, d)
+        self.category = category
+        self.generator = GeometryGenerator(preset.geometry)
+        self.codes = StyleCodes(n_styles)
+        self.model = self.prepare(GeneratorWithCodes(self.generator, self.codes))
+        self.dis = self.prepare(GeometryDiscriminators(preset, n_styles))
+        self.opt_g = self.adam(self.model)
+        self.opt_d = self.adam(self.dis)
+        self.model_ddp = ddp.wrap(self.model, d)
+        self.dis_ddp = ddp.wrap(self.dis, d)
+
+    @property
+    def halo(self) -> int:
+        return self.generator.halo
+
+    def _fake(self, model: nn.Module, crop: Crop, style: torch.Tensor) -> dict[str, torch.Tensor]:
+        with self.autocast():
+            return model(crop.coarse, style)
+
+    def _d_step(self, real: Crop, fake_in: Crop) -> float:
+        with torch.no_grad():
+            fake = self._fake(self.model, fake_in, real.style)
+        self.opt_d.zero_grad(set_to_none=True)
+        with ddp.no_sync(self.dis_ddp):  # accumulate the real half locally
+            with self.autocast():
+                rf, rh = self.dis_ddp(real.target_fine, real.target_half)
+            loss_real = self._d_terms(rf, rh, real, real.style, real=True)
+            loss_real.backward()
+        with self.autocast():
+            ff, fh = self.dis_ddp(fake["fine"], fake["half"])
+        loss_fake = self._d_terms(ff, fh, fake_in, real.style, real=False)
+        loss_fake.backward()  # synchronises the gradients of both halves
+        self.opt_d.step()
+        return float((loss_real + loss_fake).detach())
+
+    @staticmethod
+    def _d_terms(d_fine: torch.Tensor, d_half: torch.Tensor, crop: Crop, style: torch.Tensor,
+                 real: bool) -> torch.Tensor:
+        """The real (or the fake) side of L_D at both resolutions."""
+        return (discriminator_loss(d_fine.float(), style, crop.mask_fine, real)
+                + discriminator_loss(d_half.float(), style, crop.mask_half, real))
+
+    def _g_step(self, real: Crop, fake_in: Crop) -> float:
+        fake = self._fake(self.model_ddp, fake_in, real.style)
+        with frozen(self.dis), self.autocast():
+            df, dh = self.dis(fake["fine"], fake["half"])  # plain module: no DDP sync for D
+        alpha = self.category.alpha_geometry
+        loss = (generator_gan_loss(df.float(), real.style, fake_in.mask_fine, alpha)
+                + self.category.gamma
+                * generator_gan_loss(dh.float(), real.style, fake_in.mask_half, alpha))
+        self.update(self.opt_g, loss)
+        return float(loss.detach())
+
+    def _recon_step(self, crop: Crop) -> tuple[float, float]:
+        out = self._fake(self.model_ddp, crop, crop.style)
+        fine = reconstruction_loss(out["fine"].float(), crop.target_fine)
+        half = reconstruction_loss(out["half"].float(), crop.target_half)
+        self.update(self.opt_g, self.category.beta * (fine + half))
+        return float(fine.detach()), float(half.detach())
+
+    def step(self, step: int, sampler: CropSampler) -> dict[str, float]:
+        """One iteration; returns its losses (``loss_names``; GAN terms NaN in warm-up)."""
+        losses = {"d": float("nan"), "g": float("nan")}
+        if step >= self.preset.warmup_steps:
+            real = sampler.style(sampler.random_style())
+            fake_in = sampler.content()
+            losses["d"] = self._d_step(real, fake_in)
+            losses["g"] = self._g_step(real, fake_in)
+        n = self.preset.recon_steps_at(step)
+        recon = [self._recon_step(sampler.style(sampler.random_style())) for _ in range(n)]
+        losses["recon_fine"] = sum(r[0] for r in recon) / n
+        losses["recon_half"] = sum(r[1] for r in recon) / n
+        return losses
+
+    # ----- state ---------------------------------------------------------------------------
+
+    def models_state(self) -> dict:
+        """What inference needs (goes into the model file too)."""
+        return {"geometry_generator": self.generator.state_dict(),
+                "geometry_codes": self.codes.state_dict()}
+
+    def training_state(self) -> dict:
+        return {"discriminators": self.dis.state_dict(), "opt_g": self.opt_g.state_dict(),
+                "opt_d": self.opt_d.state_dict()}
+
+    def load(self, models: dict, training: dict) -> None:
+        self.generator.load_state_dict(models["geometry_generator"])
+        self.codes.load_state_dict(models["geometry_codes"])
+        self.dis.load_state_dict(training["discriminators"])
+        self.opt_g.load_state_dict(training["opt_g"])
+        self.opt_d.load_state_dict(training["opt_d"])
+
+    def preview_generate(self, coarse: torch.Tensor, style: int) -> tuple[torch.Tensor, None]:
+        """Fine occupancy of a whole padded coarse grid in one style (no colours yet)."""
+        with torch.no_grad(), self.autocast():
+            out = self.model(coarse, torch.tensor([style], device=self.device))
+        return out["fine"].float(), None

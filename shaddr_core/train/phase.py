@@ -1,0 +1,71 @@
+"""What the two training phases share: precision, memory layout, optimizers, state."""
+
+from __future__ import annotations
+
+import contextlib
+from collections.abc import Iterator
+
+import torch
+from torch import nn
+
+from shaddr_core.train.ddp import Dist
+from shaddr_core.train.presets import TrainPreset
+
+
+class GeneratorWithCodes(nn.Module):
+    """A generator and its style code table as one module (one DDP wrapper, one optimizer)."""
+
+    def __init__(self, generator: nn.Module, codes: nn.Module) -> None:
+        super().__init__()
+        self.generator = generator
+        self.codes = codes
+
+    def forward(self, coarse: torch.Tensor, style: torch.Tensor, *extra: torch.Tensor):
+        """Geometry: ``(coarse, style)``; texture: ``(coarse, style, geometry_code)``."""
+        code = self.codes(style)
+        if extra:
+            return self.generator(coarse, extra[0], code)
+        return self.generator(coarse, code)
+
+
+@contextlib.contextmanager
+def frozen(module: nn.Module) -> Iterator[None]:
+    """No parameter gradients for ``module`` inside (the input still gets its gradient)."""
+    params = [p for p in module.parameters() if p.requires_grad]
+    for p in params:
+        p.requires_grad_(False)
+    try:
+        yield
+    finally:
+        for p in params:
+            p.requires_grad_(True)
+
+
+class Phase:
+    """Base of GeometryPhase and TexturePhase: ``step`` one iteration, ``state`` in and out."""
+
+    name = ""
+    loss_names: tuple[str, ...] = ()
+
+    def __init__(self, preset: TrainPreset, d: Dist) -> None:
+        self.preset = preset
+        self.dist = d
+        self.device = d.device
+
+    def autocast(self):
+        """bfloat16 autocast when the preset asks for it (losses are taken in float32)."""
+        return torch.autocast(self.device.type, dtype=torch.bfloat16, enabled=self.preset.bf16)
+
+    def prepare(self, module: nn.Module, dims: int = 3) -> nn.Module:
+        """To the device, channels-last (faster convolutions on CPU and GPU)."""
+        fmt = torch.channels_last_3d if dims == 3 else torch.channels_last
+        return module.to(self.device).to(memory_format=fmt)
+
+    def adam(self, module: nn.Module) -> torch.optim.Adam:
+        return torch.optim.Adam(module.parameters(), lr=self.preset.lr, betas=self.preset.betas)
+
+    @staticmethod
+    def update(opt: torch.optim.Optimizer, loss: torch.Tensor) -> None:
+        opt.zero_grad(set_to_none=True)
+        loss.backward()
+        opt.step()

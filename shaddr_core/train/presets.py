@@ -1,0 +1,168 @@
+"""Named training presets: network sizes, crops, schedule and precision, as dataclasses.
+
+A preset travels inside every checkpoint (``TrainPreset.to_dict``), so a model is always
+rebuilt from what trained it. Loss weights are per category (``categories.Category``).
+"""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass, field, replace
+
+from shaddr_core.nets import DiscriminatorConfig, GeneratorConfig
+
+
+@dataclass(frozen=True)
+class TrainPreset:
+    """Everything about a training run except the category and the data."""
+
+    name: str
+    geometry: GeneratorConfig = field(default_factory=GeneratorConfig)
+    """Geometry generator widths and depths."""
+    texture: GeneratorConfig = field(default_factory=GeneratorConfig)
+    """Texture generator widths and depths."""
+    geometry_discriminator: DiscriminatorConfig = field(default_factory=DiscriminatorConfig)
+    """The two 3D discriminators (K and K/2)."""
+    texture_discriminator: DiscriminatorConfig = field(default_factory=DiscriminatorConfig)
+    """The 2D discriminators, one per view."""
+    crop: int | None = None
+    """Side of the random coarse crops that contain surface; None = whole shapes (their
+    bounding box plus ``crop_margin``)."""
+    crop_margin: int = 2
+    """Coarse voxels around a whole shape's bounding box (2 = the paper's 16 fine voxels)."""
+    geometry_steps: int = 40_000
+    """Iterations of the geometry phase (one = a D step, a G step, reconstruction steps)."""
+    texture_steps: int = 40_000
+    """Iterations of the texture phase."""
+    warmup_steps: int = 0
+    """First geometry iterations that are reconstruction steps only (no GAN)."""
+    recon_steps: int = 4
+    """Reconstruction steps per iteration until ``recon_switch``."""
+    recon_steps_after: int = 1
+    """Reconstruction steps per iteration from ``recon_switch`` on."""
+    recon_switch: int = 5000
+    """Iteration at which ``recon_steps`` becomes ``recon_steps_after``."""
+    lr: float = 1e-4
+    """Adam learning rate of every optimizer (codes included)."""
+    betas: tuple[float, float] = (0.9, 0.999)
+    """Adam betas."""
+    bf16: bool = False
+    """bfloat16 autocast (fast on CPUs with AMX and on recent GPUs); losses stay float32."""
+    checkpoint_every: int = 500
+    """Iterations between checkpoints (and at the end of each phase)."""
+    preview_every: int = 2000
+    """Iterations between preview images and loss plots (0 = only at the end)."""
+    preview_shapes: int = 2
+    """Content shapes in a preview image (rows)."""
+    preview_styles: int = 3
+    """Styles in a preview image (columns)."""
+    seed: int = 0
+    """Seed of the weights and of the data sampling (each DDP rank offsets it)."""
+
+    def steps(self, phase: str) -> int:
+        return self.geometry_steps if phase == "geometry" else self.texture_steps
+
+    def recon_steps_at(self, step: int) -> int:
+        return self.recon_steps if step < self.recon_switch else self.recon_steps_after
+
+    def to_dict(self) -> dict:
+        return asdict(self)
+
+    @classmethod
+    def from_dict(cls, d: dict) -> TrainPreset:
+        d = dict(d)
+        for key in ("geometry", "texture"):
+            d[key] = GeneratorConfig.from_dict(d[key])
+        for key in ("geometry_discriminator", "texture_discriminator"):
+            d[key] = DiscriminatorConfig.from_dict(d[key])
+        d["betas"] = tuple(d["betas"])
+        return cls(**d)
+
+
+PAPER = TrainPreset(
+    name="paper",
+    # The authors' sizes (facts.md section 1): g = 32, d = 32, whole shapes, fp32, 20 epochs
+    # of ~2000 building content shapes per phase.
+    geometry=GeneratorConfig(),
+    texture=GeneratorConfig(),
+    geometry_discriminator=DiscriminatorConfig(width=32),
+    texture_discriminator=DiscriminatorConfig(width=32),
+    crop=None,
+    geometry_steps=40_000,
+    texture_steps=40_000,
+    recon_steps=4,
+    recon_steps_after=1,
+    recon_switch=5000,
+    lr=1e-4,
+    bf16=False,
+    checkpoint_every=1000,
+    preview_every=2000,
+)
+
+_CPU_GENERATOR = GeneratorConfig(
+    # A 3-layer dilation-1 backbone: influence radius ~5 coarse voxels (halo 6), which keeps
+    # incremental edits cheap; 16 channels at the finest level (facts.md section 3).
+    backbone_channels=(32, 64, 128),
+    dilations=(1, 1, 1),
+    head_channels=((64, 32), (32, 16), (16, 16)),
+)
+
+CPU = TrainPreset(
+    name="cpu",
+    # Trains on 2 CPU cores in hours: narrow generators, d = 8 discriminators capped at 32
+    # channels, 6^3 coarse crops (48^3 fine) with surface, bf16, a reconstruction warm-up and
+    # Adam 2e-4 / (0.5, 0.999) (the suggestions of facts.md section 3).
+    geometry=_CPU_GENERATOR,
+    texture=_CPU_GENERATOR,
+    geometry_discriminator=DiscriminatorConfig(width=8, max_channels=32),
+    texture_discriminator=DiscriminatorConfig(width=16, max_channels=64),
+    crop=6,
+    geometry_steps=12_000,
+    texture_steps=6000,
+    warmup_steps=1000,
+    recon_steps=2,
+    recon_steps_after=1,
+    recon_switch=4000,
+    lr=2e-4,
+    betas=(0.5, 0.999),
+    bf16=True,
+    checkpoint_every=250,
+    preview_every=1000,
+)
+
+_SMOKE_GENERATOR = GeneratorConfig(
+    backbone_channels=(8,), dilations=(1,), head_channels=((8, 8), (8, 8), (4, 4))
+)
+
+SMOKE = TrainPreset(
+    name="smoke",
+    # For tests: tiny networks, 5^3 crops (the smallest the K/2 discriminator mask allows).
+    geometry=_SMOKE_GENERATOR,
+    texture=_SMOKE_GENERATOR,
+    geometry_discriminator=DiscriminatorConfig(width=4, max_channels=8),
+    texture_discriminator=DiscriminatorConfig(width=4, max_channels=8),
+    crop=5,
+    geometry_steps=20,
+    texture_steps=10,
+    recon_steps=2,
+    recon_steps_after=1,
+    recon_switch=10,
+    lr=2e-3,
+    betas=(0.5, 0.999),
+    bf16=True,
+    checkpoint_every=5,
+    preview_every=0,
+    preview_shapes=1,
+    preview_styles=2,
+)
+
+PRESETS: dict[str, TrainPreset] = {p.name: p for p in (PAPER, CPU, SMOKE)}
+
+
+def get_preset(name: str, **overrides) -> TrainPreset:
+    """A preset by name, with some fields replaced; unknown names list the known ones."""
+    try:
+        preset = PRESETS[name]
+    except KeyError:
+        raise ValueError(f"unknown preset {name!r}; known presets: "
+                         f"{', '.join(sorted(PRESETS))}") from None
+    return replace(preset, **overrides) if overrides else preset

@@ -1,0 +1,181 @@
+"""The texture phase: texture generator + texture codes against one 2D discriminator per view.
+
+The geometry generator and its codes are frozen; a sample's geometry and texture codes come
+from the same style index. Generated colours are seen only through the differentiable
+renderer: each view's first-hit image (RGB + alpha) of the generated geometry. One iteration:
+a discriminator step over all views, a generator step (sum over views of global + alpha *
+style), then reconstruction steps (the rendered views of a style's own crop, weight beta).
+"""
+
+from __future__ import annotations
+
+import torch
+import torch.nn.functional as F
+from torch import nn
+
+from shaddr_core.categories import Category
+from shaddr_core.losses import discriminator_loss, generator_gan_loss, reconstruction_loss
+from shaddr_core.nets import GeometryGenerator, StyleCodes, TextureGenerator
+from shaddr_core.nets.discriminators import output_size, texture_discriminator
+from shaddr_core.render import render, views_for
+from shaddr_core.train import ddp
+from shaddr_core.train.data import MASK_MARGIN, Crop, CropSampler
+from shaddr_core.train.phase import GeneratorWithCodes, Phase, frozen
+from shaddr_core.train.presets import TrainPreset
+
+
+class ViewDiscriminators(nn.Module):
+    """One 2D discriminator per view: forward({view: (B, 4, H, W)}) -> {view: output}."""
+
+    def __init__(self, preset: TrainPreset, n_styles: int, views: tuple[str, ...]) -> None:
+        super().__init__()
+        self.nets = nn.ModuleDict(
+            {v: texture_discriminator(preset.texture_discriminator, n_styles) for v in views})
+
+    def forward(self, images: dict[str, torch.Tensor]) -> dict[str, torch.Tensor]:
+        return {v: self.nets[v](x) for v, x in images.items()}
+
+
+def _inner(x: torch.Tensor, c: int) -> torch.Tensor:
+    """Drop ``c`` voxels per side (a crop padded for the wider of two generators)."""
+    return x if c == 0 else x[:, :, c:-c, c:-c, c:-c]
+
+
+def image_masks(crop: Crop, views: tuple[str, ...]) -> dict[str, torch.Tensor]:
+    """Texture discriminator masks: the 2D twin of ``masks.discriminator_mask``.
+
+    Per view, the coarse crop's silhouette (rendered alpha at coarse resolution), cut by the
+    margin and nearest-resized to the discriminator's output: (1, 1, oh, ow) float.
+    """
+    coarse = torch.from_numpy(crop.coarse_box).float()[None, None].to(crop.coarse.device)
+    m = MASK_MARGIN["fine"]
+    out = {}
+    for v in views:
+        alpha = render(coarse, None, v).alpha  # (1, 1, r, c) at coarse resolution
+        size = tuple(output_size(8 * s) for s in alpha.shape[2:])
+        out[v] = F.interpolate(alpha[:, :, m:-m, m:-m], size=size, mode="nearest")
+    return out
+
+
+class TexturePhase(Phase):
+    name = "texture"
+    loss_names = ("d", "g", "recon")
+
+    def __init__(self, preset: TrainPreset, category: Category, n_styles: int, d: ddp.Dist,
+                 geometry_models: dict) -> None:
+        super().__init__(preset, d)
+        self.category = category
+        self.views = views_for(category.symmetric)
+        self.geometry = GeometryGenerator(preset.geometry)
+        self.geometry.load_state_dict(geometry_models["geometry_generator"])
+        self.geometry_codes = StyleCodes(n_styles)
+        self.geometry_codes.load_state_dict(geometry_models["geometry_codes"])
+        for net in (self.geometry, self.geometry_codes):
+            net.eval().requires_grad_(False)
+        self.geometry = self.prepare(self.geometry)
+        self.geometry_codes.to(self.device)
+        self.generator = TextureGenerator(preset.texture)
+        self.codes = StyleCodes(n_styles)
+        self.model = self.prepare(GeneratorWithCodes(self.generator, self.codes))
+        self.dis = self.prepare(ViewDiscriminators(preset, n_styles, self.views), dims=2)
+        self.opt_g = self.adam(self.model)
+        self.opt_d = self.adam(self.dis)
+        self.model_ddp = ddp.wrap(self.model, d)
+        self.dis_ddp = ddp.wrap(self.dis, d)
+
+    @property
+    def halo(self) -> int:
+        return max(self.geometry.halo, self.generator.halo)
+
+    def _generate(self, model: nn.Module, coarse: torch.Tensor, style: torch.Tensor
+                  ) -> tuple[torch.Tensor, torch.Tensor]:
+        """Frozen geometry (B, 1, ...) and generated colours (B, 3, ...) of a padded crop."""
+        gcode = self.geometry_codes(style)
+        with self.autocast():
+            with torch.no_grad():
+                geo = self.geometry(_inner(coarse, self.halo - self.geometry.halo), gcode)
+            rgb = model(_inner(coarse, self.halo - self.generator.halo), style, gcode)
+        return geo["fine"].float(), rgb["fine"].float()
+
+    def _images(self, geometry: torch.Tensor, colors: torch.Tensor) -> dict[str, torch.Tensor]:
+        """Per view the discriminator input: RGB + alpha (B, 4, H, W)."""
+        out = {}
+        for v in self.views:
+            r = render(geometry, colors, v)
+            out[v] = torch.cat([r.rgb, r.alpha], dim=1)
+        return out
+
+    def _d_side(self, images: dict[str, torch.Tensor], style: torch.Tensor,
+                masks: dict[str, torch.Tensor], real: bool) -> torch.Tensor:
+        with self.autocast():
+            d = self.dis_ddp(images)
+        return sum(discriminator_loss(d[v].float(), style, masks[v], real) for v in self.views)
+
+    def _d_step(self, real: Crop, fake_in: Crop, real_masks: dict, fake_masks: dict) -> float:
+        with torch.no_grad():
+            geo, rgb = self._generate(self.model, fake_in.coarse, real.style)
+        self.opt_d.zero_grad(set_to_none=True)
+        with ddp.no_sync(self.dis_ddp):  # accumulate the real half locally
+            loss_real = self._d_side(self._images(real.target_fine, real.colors), real.style,
+                                     real_masks, real=True)
+            loss_real.backward()
+        loss_fake = self._d_side(self._images(geo, rgb), real.style, fake_masks, real=False)
+        loss_fake.backward()
+        self.opt_d.step()
+        return float((loss_real + loss_fake).detach())
+
+    def _g_step(self, real: Crop, fake_in: Crop, fake_masks: dict) -> float:
+        geo, rgb = self._generate(self.model_ddp, fake_in.coarse, real.style)
+        images = self._images(geo, rgb)
+        with frozen(self.dis), self.autocast():
+            d = self.dis(images)  # plain module: no DDP sync for D
+        alpha = self.category.alpha_texture
+        loss = sum(generator_gan_loss(d[v].float(), real.style, fake_masks[v], alpha)
+                   for v in self.views)
+        self.update(self.opt_g, loss)
+        return float(loss.detach())
+
+    def _recon_step(self, crop: Crop) -> float:
+        geo, rgb = self._generate(self.model_ddp, crop.coarse, crop.style)
+        loss = crop.coarse.new_zeros(())
+        for v in self.views:
+            target = render(crop.target_fine, crop.colors, v).rgb
+            loss = loss + reconstruction_loss(render(geo, rgb, v).rgb, target)
+        self.update(self.opt_g, self.category.beta * loss)
+        return float(loss.detach())
+
+    def step(self, step: int, sampler: CropSampler) -> dict[str, float]:
+        """One iteration; returns its losses (``loss_names``)."""
+        real = sampler.style(sampler.random_style())
+        fake_in = sampler.content()
+        real_masks = image_masks(real, self.views)
+        fake_masks = image_masks(fake_in, self.views)
+        losses = {"d": self._d_step(real, fake_in, real_masks, fake_masks),
+                  "g": self._g_step(real, fake_in, fake_masks)}
+        n = self.preset.recon_steps_at(step)
+        losses["recon"] = sum(self._recon_step(sampler.style(sampler.random_style()))
+                              for _ in range(n)) / n
+        return losses
+
+    # ----- state ---------------------------------------------------------------------------
+
+    def models_state(self) -> dict:
+        return {"texture_generator": self.generator.state_dict(),
+                "texture_codes": self.codes.state_dict()}
+
+    def training_state(self) -> dict:
+        return {"discriminators": self.dis.state_dict(), "opt_g": self.opt_g.state_dict(),
+                "opt_d": self.opt_d.state_dict()}
+
+    def load(self, models: dict, training: dict) -> None:
+        self.generator.load_state_dict(models["texture_generator"])
+        self.codes.load_state_dict(models["texture_codes"])
+        self.dis.load_state_dict(training["discriminators"])
+        self.opt_g.load_state_dict(training["opt_g"])
+        self.opt_d.load_state_dict(training["opt_d"])
+
+    def preview_generate(self, coarse: torch.Tensor, style: int
+                         ) -> tuple[torch.Tensor, torch.Tensor]:
+        """Fine occupancy and colours of a whole padded coarse grid in one style."""
+        with torch.no_grad():
+            return self._generate(self.model, coarse, torch.tensor([style], device=self.device))

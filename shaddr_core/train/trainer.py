@@ -1,0 +1,325 @@
+"""``shaddr-core train``: run the geometry phase, then the texture phase, resumably.
+
+Output folder: ``checkpoint.pt`` (everything, to resume), ``model.pt`` (what inference
+loads), ``config.json``, ``losses_<phase>.csv`` and ``.png``, ``previews/<phase>_<step>.png``.
+Under torchrun every rank trains on its share of the content shapes; rank 0 writes the files.
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+import time
+from dataclasses import dataclass, replace
+from pathlib import Path
+
+import numpy as np
+import torch
+from tqdm import tqdm
+
+from shaddr_core.categories import Category
+from shaddr_core.errors import CheckpointError, ShaddrError, VoxelFileError
+from shaddr_core.formats.npz import load_coarse_npz, load_style
+from shaddr_core.shapes import StyleShape
+from shaddr_core.style_library import list_styles
+from shaddr_core.train import ddp
+from shaddr_core.train.checkpoint import (
+    CHECKPOINT_NAME,
+    MODEL_NAME,
+    atomic_save,
+    load_checkpoint,
+    model_from_checkpoint,
+    new_checkpoint,
+)
+from shaddr_core.train.data import CropSampler, StyleData, prepare_style, share
+from shaddr_core.train.geometry import GeometryPhase
+from shaddr_core.train.monitor import LossLog, save_preview, view_image
+from shaddr_core.train.phase import Phase
+from shaddr_core.train.presets import TrainPreset
+from shaddr_core.train.texture import TexturePhase
+from shaddr_core.voxels import bounding_box, crop_box
+
+log = logging.getLogger(__name__)
+
+PHASES = ("geometry", "texture")
+PREVIEW_VIEWS = ("front", "left")
+
+
+@dataclass
+class TrainJob:
+    """One ``shaddr-core train`` invocation."""
+
+    category: Category
+    preset: TrainPreset
+    phase: str
+    """"geometry", "texture" or "all" (geometry, then texture)."""
+    out_dir: Path
+    data_dir: Path
+    """Content shapes: a ``shaddr-core prepare`` folder (its train split) or a folder of
+    ``*.npz`` coarse grids."""
+    styles_dir: Path | None = None
+    """Folder of style shapes to use instead of the category's style library."""
+    steps: int | None = None
+    """Iterations per phase (default: the preset's)."""
+    resume: bool = False
+    device: str = "cpu"
+    preset_given: bool = False
+    """The preset was named on the command line (it must then match a resumed run's)."""
+    bf16: bool | None = None
+    """Override of the preset's precision (also on resume): True bf16, False fp32."""
+
+
+# ----- data -----------------------------------------------------------------------------------
+
+def load_styles(category: Category, styles_dir: Path | None) -> list[StyleShape]:
+    """The style shapes to train on: ``styles_dir/*.npz`` or the category's library."""
+    if styles_dir is not None:
+        files = sorted(Path(styles_dir).glob("*.npz"))
+        where = Path(styles_dir)
+    else:
+        files = [s.path for s in list_styles(category.name)]
+        where = Path(f"<{category.name} style library>")
+    if not files:
+        raise VoxelFileError(where, "no style shapes (*.npz) to train on; add some with "
+                                    "`shaddr-core import-style` or pass --styles DIR")
+    styles = [load_style(f) for f in files]
+    for s in styles:
+        if s.resolution != category.fine:
+            log.warning("style %r is %d^3, the %s category expects %d^3", s.name,
+                        s.resolution, category.name, category.fine)
+    return styles
+
+
+def load_contents(category: Category, data_dir: Path) -> list[np.ndarray]:
+    """The coarse content shapes to train on: the train split of a ``shaddr-core prepare``
+    folder (it has an index), or else every ``*.npz`` coarse grid directly in ``data_dir``."""
+    from shaddr_core import prepare
+
+    data_dir = Path(data_dir)
+    if (data_dir / prepare.INDEX).is_file():
+        shapes = prepare.load_content(data_dir, "train")
+    else:
+        files = sorted(data_dir.glob("*.npz")) if data_dir.is_dir() else []
+        shapes = [load_coarse_npz(f, category.name) for f in files]
+    if not shapes:
+        raise VoxelFileError(data_dir, "no content shapes (*.npz) found; run `shaddr-core "
+                                       f"prepare --category {category.name}` first or pass "
+                                       "--data DIR")
+    return [s.occupancy for s in shapes]
+
+
+# ----- one phase ------------------------------------------------------------------------------
+
+class _Run:
+    """The state of one phase being trained: the phase, its sampler, its files."""
+
+    def __init__(self, job: TrainJob, d: ddp.Dist, ckpt: dict, phase: Phase,
+                 styles: list[StyleData], contents: list[np.ndarray]) -> None:
+        self.job, self.dist, self.ckpt, self.phase = job, d, ckpt, phase
+        self.preset = phase.preset
+        self.styles = styles
+        self.contents = contents
+        state = ckpt["phases"].get(phase.name)
+        self.start = state["step"] if state else 0
+        seq = np.random.SeedSequence([self.preset.seed, d.rank, PHASES.index(phase.name)])
+        rng = np.random.default_rng(seq)
+        if state:
+            phase.load(state["models"], state["training"])
+            if len(state["rng"]) == d.world:
+                rng.bit_generator.state = state["rng"][d.rank]
+            else:
+                log.warning("resumed on %d processes, trained on %d: new random streams",
+                            d.world, len(state["rng"]))
+            torch.set_rng_state(state["torch_rng"])
+        mine = [contents[i] for i in share(len(contents), d.rank, d.world)]
+        self.sampler = CropSampler(
+            styles, mine, phase.halo, self.preset.crop, self.preset.crop_margin,
+            mask_dilation=1 if job.category.coarse == 32 else 0, rng=rng, device=d.device,
+            symmetric=job.category.symmetric)
+        self.log = None
+        if d.main:
+            self.log = LossLog(job.out_dir / f"losses_{phase.name}.csv", phase.loss_names,
+                               self.start)
+
+    def save(self, step: int) -> None:
+        """Checkpoint: every rank keeps the state (the next phase builds on it), rank 0
+        writes it."""
+        states = ddp.gather(self.sampler.rng.bit_generator.state, self.dist)
+        ddp.check_in_sync(self.phase.model, self.dist, f"the {self.phase.name} generator")
+        ddp.check_in_sync(self.phase.dis, self.dist, f"the {self.phase.name} discriminators")
+        self.ckpt["phases"][self.phase.name] = {
+            "step": step,
+            "models": self.phase.models_state(),
+            "training": self.phase.training_state(),
+            "rng": states,
+            "torch_rng": torch.get_rng_state(),
+        }
+        if not self.dist.main:
+            return
+        atomic_save(self.ckpt, self.job.out_dir / CHECKPOINT_NAME)
+        atomic_save(model_from_checkpoint(self.ckpt), self.job.out_dir / MODEL_NAME)
+
+    def preview(self, step: int) -> None:
+        """Rendered views: the styles themselves, then content shapes x styles."""
+        p = self.preset
+        styles = list(range(min(p.preview_styles, len(self.styles))))
+        row = []
+        for s in styles:
+            target = torch.from_numpy(self.styles[s].target_fine)[None, None]
+            colors = torch.from_numpy(self.styles[s].colors / 255.0).float()
+            colors = colors.permute(3, 0, 1, 2)[None]
+            row.append(np.hstack([view_image(target, colors, v) for v in PREVIEW_VIEWS]))
+        cells = [row]
+        for coarse in self.contents[: p.preview_shapes]:
+            lo, hi = bounding_box(coarse)
+            block, _ = crop_box(coarse, lo - 1, hi + 1, pad=self.phase.halo)
+            x = torch.from_numpy(block.astype(np.float32))[None, None].to(self.dist.device)
+            row = []
+            for s in styles:
+                geo, rgb = self.phase.preview_generate(x, s)
+                geo, rgb = geo.cpu(), (rgb.cpu() if rgb is not None else None)
+                row.append(np.hstack([view_image(geo, rgb, v) for v in PREVIEW_VIEWS]))
+            cells.append(row)
+        out = self.job.out_dir / "previews" / f"{self.phase.name}_{step:06d}.png"
+        save_preview(cells, out)
+        self.log.plot(self.job.out_dir / f"losses_{self.phase.name}.png",
+                      f"{self.job.category.name}: {self.phase.name} phase ({p.name} preset)")
+
+    def run(self, target: int) -> None:
+        p = self.preset
+        bar = tqdm(total=target, initial=self.start, desc=self.phase.name, unit="it",
+                   disable=not self.dist.main, dynamic_ncols=True)
+        for step in range(self.start, target):
+            t0 = time.perf_counter()
+            losses = self.phase.step(step, self.sampler)
+            seconds = time.perf_counter() - t0
+            done = step + 1
+            if self.log is not None:
+                self.log.append(step, seconds, losses)
+                bar.set_postfix({k: f"{v:.3g}" for k, v in losses.items() if v == v},  # not NaN
+                                refresh=False)
+                bar.update(1)
+            if done % p.checkpoint_every == 0 or done == target:
+                self.save(done)
+            preview_due = p.preview_every and done % p.preview_every == 0
+            if self.dist.main and (preview_due or done == target):
+                self.preview(done)
+        bar.close()
+
+
+# ----- the whole job --------------------------------------------------------------------------
+
+def _open_checkpoint(job: TrainJob, style_names: list[str], world: int) -> dict:
+    path = job.out_dir / CHECKPOINT_NAME
+    needs_existing = job.resume or job.phase == "texture"
+    if not needs_existing:
+        if path.exists():
+            raise CheckpointError(path, "a run already exists here; pass --resume to continue "
+                                        "it or choose another --out")
+        return new_checkpoint(job.category, job.preset, style_names, world)
+    if not path.exists():
+        what = "nothing to resume" if job.resume else \
+            "the texture phase needs a trained geometry phase here (run --phase geometry)"
+        raise CheckpointError(path, what)
+    ckpt = load_checkpoint(path)
+    if ckpt["category"]["name"] != job.category.name:
+        raise CheckpointError(path, f"trained for {ckpt['category']['name']!r}, not "
+                                    f"{job.category.name!r}")
+    if ckpt["style_names"] != style_names:
+        raise CheckpointError(path, f"trained on styles {ckpt['style_names']}, now given "
+                                    f"{style_names}")
+    if job.preset_given and ckpt["preset"]["name"] != job.preset.name:
+        raise CheckpointError(path, f"trained with preset {ckpt['preset']['name']!r}, not "
+                                    f"{job.preset.name!r}")
+    return ckpt
+
+
+def train(job: TrainJob) -> Path:
+    """Run ``job``; returns the checkpoint path. Raises ShaddrError subclasses for bad input."""
+    d = ddp.setup(job.device)
+    try:
+        return _train(job, d)
+    finally:
+        ddp.shutdown(d)
+
+
+def _train(job: TrainJob, d: ddp.Dist) -> Path:
+    styles = load_styles(job.category, job.styles_dir)
+    contents = load_contents(job.category, job.data_dir)
+    if len(contents) < d.world:
+        raise VoxelFileError(job.data_dir, f"{len(contents)} content shapes for {d.world} "
+                                           "processes: each needs at least one")
+    names = [s.name for s in styles]
+    ckpt = _open_checkpoint(job, names, d.world)
+    preset = TrainPreset.from_dict(ckpt["preset"])
+    if job.bf16 is not None and job.bf16 != preset.bf16:
+        preset = replace(preset, bf16=job.bf16)
+        log.info("precision: %s", "bf16" if job.bf16 else "fp32")
+    ckpt["world_size"] = d.world
+    if d.main:
+        job.out_dir.mkdir(parents=True, exist_ok=True)
+        (job.out_dir / "config.json").write_text(json.dumps(
+            {"category": job.category.to_dict(), "preset": preset.to_dict(),
+             "styles": names, "world_size": d.world}, indent=2))
+    log.info("preparing %d style shapes, %d content shapes", len(styles), len(contents))
+    prepared = [prepare_style(s, preset.crop_margin) for s in styles]
+    phases = PHASES if job.phase == "all" else (job.phase,)
+    for name in phases:
+        state = ckpt["phases"].get(name)
+        if state is not None and not job.resume:
+            raise CheckpointError(job.out_dir / CHECKPOINT_NAME,
+                                  f"the {name} phase has already started; pass --resume")
+        target = job.steps if job.steps is not None else preset.steps(name)
+        if state is not None and state["step"] >= target:
+            log.info("%s phase: already at step %d of %d", name, state["step"], target)
+            continue
+        torch.manual_seed(preset.seed)  # the same initial weights on every rank
+        if name == "geometry":
+            phase: Phase = GeometryPhase(preset, job.category, len(styles), d)
+        else:
+            if "geometry" not in ckpt["phases"]:
+                raise CheckpointError(job.out_dir / CHECKPOINT_NAME,
+                                      "no geometry phase to build the texture phase on")
+            phase = TexturePhase(preset, job.category, len(styles), d,
+                                 ckpt["phases"]["geometry"]["models"])
+        run = _Run(job, d, ckpt, phase, prepared, contents)
+        t0 = time.perf_counter()
+        run.run(target)
+        if d.main:
+            done = target - run.start
+            log.info("%s phase: %d iterations, %.2f s/iteration", name, done,
+                     (time.perf_counter() - t0) / max(1, done))
+        ddp.barrier(d)
+    return job.out_dir / CHECKPOINT_NAME
+
+
+def train_command(category: str, phase: str = "all", preset: str | None = None,
+                  steps: int | None = None, out: Path | None = None, resume: bool = False,
+                  device: str = "cpu", data: Path | None = None,
+                  styles: Path | None = None, precision: str | None = None) -> Path:
+    """``shaddr-core train`` with its defaults: the ``cpu`` preset on CPU, ``paper`` on CUDA;
+    data from ``paths.default_data_dir``; output in ``<user folder>/runs/<category>``;
+    ``precision`` "bf16" or "fp32" overrides the preset's."""
+    from shaddr_core import paths
+    from shaddr_core.categories import get_category
+    from shaddr_core.train.presets import get_preset
+
+    try:
+        cat = get_category(category)
+        chosen = get_preset(preset or ("paper" if device == "cuda" else "cpu"))
+    except ValueError as exc:
+        raise ShaddrError(str(exc)) from None
+    job = TrainJob(
+        category=cat,
+        preset=chosen,
+        phase=phase,
+        out_dir=Path(out) if out is not None else paths.user_dir() / "runs" / category,
+        data_dir=Path(data) if data is not None else paths.default_data_dir(category),
+        styles_dir=Path(styles) if styles is not None else None,
+        steps=steps,
+        resume=resume,
+        device=device,
+        preset_given=preset is not None,
+        bf16=None if precision is None else precision == "bf16",
+    )
+    return train(job)

@@ -1,0 +1,213 @@
+"""Networks: output shapes, halo and alignment, translation exactness, code as bias."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import torch
+
+from shaddr_core.masks import generator_mask
+from shaddr_core.nets import (
+    DiscriminatorConfig,
+    GeneratorConfig,
+    GeometryGenerator,
+    StyleCodes,
+    TextureGenerator,
+    count_parameters,
+    geometry_discriminator,
+    texture_discriminator,
+)
+from shaddr_core.nets.discriminators import output_size
+from shaddr_core.nets.geometry import output_mask
+from shaddr_core.nets.layers import soft_clamp
+from shaddr_core.train.presets import PRESETS
+
+TINY = GeneratorConfig(backbone_channels=(4, 6), dilations=(1, 2),
+                       head_channels=((6, 5), (5, 4), (4, 4)))
+
+
+@pytest.fixture(autouse=True)
+def _seed():
+    torch.manual_seed(0)
+
+
+def _coarse(shape, seed=0, density=0.5) -> torch.Tensor:
+    g = np.random.default_rng(seed).random(shape) < density
+    return torch.from_numpy(g.astype(np.float64))[None, None]
+
+
+def _halo_by_hand(cfg: GeneratorConfig) -> int:
+    """Receptive reach in fine units: backbone 8 d per conv; per stage s (1..3) the transposed
+    conv eats one input voxel (8 / 2^(s-1)) and each k3 conv one own voxel (8 / 2^s); the output
+    conv one more at its scale. Geometry has outputs after stage 2 and 3."""
+    reach = 8 * sum(cfg.dilations)
+    worst = 0
+    for s, chans in enumerate(cfg.head_channels, start=1):
+        reach += 8 // 2 ** (s - 1) + (len(chans) - 1) * (8 // 2 ** s)
+        if s >= 2:
+            worst = max(worst, reach + 8 // 2 ** s)
+    return -(-worst // 8)
+
+
+@pytest.mark.parametrize("name", sorted(PRESETS))
+def test_preset_halo_matches_the_receptive_field(name):
+    cfg = PRESETS[name].geometry
+    g = GeometryGenerator(cfg)
+    assert g.halo == _halo_by_hand(cfg)
+    assert g.backbone_halo == sum(cfg.dilations)
+    assert g.head_halo == g.halo - g.backbone_halo
+
+
+def test_paper_halo_and_size():
+    g = GeometryGenerator(PRESETS["paper"].geometry)
+    assert g.halo == 10  # backbone 7 (dilations 1, 2, 2, 1, 1) + head 3
+    assert 14e6 < count_parameters(g) < 16e6
+
+
+def test_geometry_output_shapes_non_cubic():
+    g = GeometryGenerator(TINY).double()
+    h = g.halo
+    x = _coarse((3 + 2 * h, 4 + 2 * h, 5 + 2 * h))
+    out = g(x, torch.randn(1, 8, dtype=torch.float64))
+    assert out["fine"].shape == (1, 1, 24, 32, 40)
+    assert out["half"].shape == (1, 1, 12, 16, 20)
+
+
+def test_texture_output_shapes():
+    t = TextureGenerator(TINY).double()
+    h = t.halo
+    x = _coarse((2 + 2 * h,) * 3)
+    out = t(x, torch.randn(1, 8).double(), torch.randn(1, 8).double())
+    assert set(out) == {"fine"}
+    assert out["fine"].shape == (1, 3, 16, 16, 16)
+
+
+def test_too_small_input_is_refused():
+    g = GeometryGenerator(TINY)
+    with pytest.raises(ValueError, match="halo"):
+        g(torch.zeros(1, 1, *(2 * g.halo,) * 3), torch.zeros(1, 8))
+
+
+def test_discriminator_shapes():
+    cfg = DiscriminatorConfig(width=4, max_channels=8)
+    assert cfg.channels() == [4, 8, 8, 8, 8]
+    d3 = geometry_discriminator(cfg, n_styles=3)
+    with torch.no_grad():
+        y = d3(torch.rand(2, 1, 40, 24, 32))
+    assert y.shape == (2, 4, output_size(40), output_size(24), output_size(32))
+    assert (output_size(256), output_size(128), output_size(40)) == (120, 56, 12)
+    assert float(y.min()) > 0 and float(y.max()) < 1  # sigmoid
+    d2 = texture_discriminator(cfg, n_styles=3)
+    with torch.no_grad():
+        y2 = d2(torch.rand(1, 4, 48, 40))
+    assert y2.shape == (1, 4, output_size(48), output_size(40))
+
+
+def test_codes_start_at_zero_and_make_fields():
+    codes = StyleCodes(5)
+    assert torch.equal(codes(torch.tensor([1, 4])), torch.zeros(2, 8))
+    with torch.no_grad():
+        codes.table.copy_(torch.arange(40.0).view(5, 8))
+    labels = torch.tensor([[[[0, 4]]]])  # (1, 1, 1, 2)
+    field = codes.field(labels)
+    assert field.shape == (1, 8, 1, 1, 2)
+    assert torch.equal(field[0, :, 0, 0, 1], codes.table[4])
+
+
+def test_translation_exactness_crop_equals_part_of_bigger_output():
+    g = GeometryGenerator(TINY).double()
+    t = TextureGenerator(TINY).double()
+    h = g.halo
+    x = _coarse((6 + 2 * h, 5 + 2 * h, 7 + 2 * h), seed=1)
+    z = torch.randn(1, 8, dtype=torch.float64)
+    zt = torch.randn(1, 8, dtype=torch.float64)
+    field = torch.randn(1, 8, *x.shape[2:], dtype=torch.float64)
+    lo, n = (2, 1, 3), (3, 2, 4)  # output coarse box [lo, lo + n) inside the big output
+    sl = tuple(slice(a, a + m + 2 * h) for a, m in zip(lo, n, strict=True))
+    with torch.no_grad():
+        big, sub = g(x, z), g(x[(..., *sl)], z)
+        bigf, subf = g(x, field), g(x[(..., *sl)], field[(..., *sl)])
+        bigt, subt = t(x, z, zt), t(x[(..., *sl)], z, zt)
+    for scale, key in ((8, "fine"), (4, "half")):
+        part = tuple(slice(scale * a, scale * (a + m)) for a, m in zip(lo, n, strict=True))
+        assert torch.allclose(sub[key], big[key][(..., *part)], atol=1e-12)
+        assert torch.allclose(subf[key], bigf[key][(..., *part)], atol=1e-12)
+    part = tuple(slice(8 * a, 8 * (a + m)) for a, m in zip(lo, n, strict=True))
+    assert torch.allclose(subt["fine"], bigt["fine"][(..., *part)], atol=1e-12)
+    assert big["fine"].abs().max() > 0
+
+
+def test_alignment_a_code_change_spreads_symmetrically_around_its_voxel():
+    """Changing the code field at coarse voxel p changes fine outputs in a box centred on the
+    fine block of p, i.e. [8(p - h), 8(p - h + 1)) in output coordinates, within the halo."""
+    g = GeometryGenerator(TINY).double()
+    h = g.halo
+    x = torch.ones(1, 1, *(2 * h + 2 * h + 1,) * 3, dtype=torch.float64)  # mask is all ones
+    field = torch.zeros(1, 8, *x.shape[2:], dtype=torch.float64)
+    p = 2 * h  # the centre voxel; output coarse index p - h = h
+    bumped = field.clone()
+    bumped[:, :, p, p, p] = 3.0
+    with torch.no_grad():
+        diff = (g(x, bumped)["fine"] - g(x, field)["fine"]).abs()[0, 0]
+    changed = np.argwhere(diff.numpy() > 1e-12)
+    lo, hi = changed.min(axis=0), changed.max(axis=0) + 1
+    block_lo, block_hi = 8 * h, 8 * (h + 1)
+    assert np.all(block_lo - lo == hi - block_hi)  # symmetric around the block
+    assert np.all(lo >= block_lo - 8 * h) and np.all(hi <= block_hi + 8 * h)  # within halo
+    assert np.all(lo < block_lo)  # it does spread
+
+
+def test_vector_code_equals_constant_field_and_batches_agree():
+    g = GeometryGenerator(TINY).double()
+    h = g.halo
+    x = torch.cat([_coarse((2 + 2 * h,) * 3, seed=s) for s in (2, 3)])
+    z = torch.randn(2, 8, dtype=torch.float64)
+    with torch.no_grad():
+        batch = g(x, z)["fine"]  # bias added as a tensor (batch of two)
+        singles = torch.cat([g(x[i:i + 1], z[i:i + 1])["fine"] for i in range(2)])  # fused
+        const = g(x, z[:, :, None, None, None].expand(2, 8, *x.shape[2:]))["fine"]
+    assert torch.allclose(batch, singles, atol=1e-12)
+    assert torch.allclose(batch, const, atol=1e-12)
+
+
+def test_code_changes_the_output():
+    g = GeometryGenerator(TINY).double()
+    x = _coarse((2 + 2 * g.halo,) * 3)
+    with torch.no_grad():
+        a = g(x, torch.zeros(1, 8, dtype=torch.float64))["fine"]
+        b = g(x, torch.ones(1, 8, dtype=torch.float64))["fine"]
+    assert (a - b).abs().max() > 1e-6
+
+
+def test_output_mask_is_the_generator_mask_of_the_output_region():
+    h, n = 3, (4, 3, 5)
+    grid = np.random.default_rng(4).random(tuple(m + 2 * h for m in n)) < 0.2
+    x = torch.from_numpy(grid.astype(np.float32))[None, None]
+    for scale in (8, 4):
+        mine = output_mask(x, h, scale)[0, 0].numpy() > 0
+        full = generator_mask(grid, scale)
+        want = full[tuple(slice(scale * h, scale * (h + m)) for m in n)]
+        assert np.array_equal(mine, want)
+
+
+def test_geometry_is_zero_outside_the_mask():
+    g = GeometryGenerator(TINY)
+    h = g.halo
+    x = torch.zeros(1, 1, *(3 + 2 * h,) * 3)
+    x[0, 0, h, h, h] = 1.0  # one voxel: the mask is its 3^3 neighbourhood
+    with torch.no_grad():
+        out = g(x, torch.randn(1, 8))["fine"][0, 0]
+    assert out[16:, 16:, 16:].abs().max() == 0  # two voxels away from the occupied one
+    assert out[:16, :16, :16].abs().max() > 0
+
+
+def test_soft_clamp():
+    x = torch.tensor([-1.0, 0.0, 0.5, 1.0, 3.0])
+    assert torch.allclose(soft_clamp(x), torch.tensor([-0.002, 0.0, 0.5, 1.0, 1.004]))
+
+
+def test_output_convs_compute_eight_channels():
+    g = GeometryGenerator(TINY)
+    t = TextureGenerator(TINY)
+    assert g.outputs["to_fine"].out_channels == 8 and g.outputs["to_half"].out_channels == 8
+    assert t.outputs["to_fine"].out_channels == 8 and "to_half" not in t.outputs

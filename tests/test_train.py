@@ -1,0 +1,282 @@
+"""Training: a smoke run of both phases, exact resume after a kill, torchrun on CPU, errors."""
+
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+import torch
+
+from shaddr_core.categories import get_category
+from shaddr_core.cli import main as cli_main
+from shaddr_core.errors import CheckpointError, VoxelFileError
+from shaddr_core.formats.npz import save_coarse_npz, save_style
+from shaddr_core.losses import reconstruction_loss
+from shaddr_core.nets import GeometryGenerator, TextureGenerator
+from shaddr_core.render import render, views_for
+from shaddr_core.shapes import CoarseShape, StyleShape
+from shaddr_core.train.checkpoint import atomic_save, load_checkpoint, load_model
+from shaddr_core.train.data import CropSampler, prepare_style, share
+from shaddr_core.train.presets import PRESETS, TrainPreset
+from shaddr_core.train.trainer import load_contents, train_command
+
+REPO = Path(__file__).resolve().parent.parent
+K = 64  # fine side of the synthetic styles (coarse 8)
+
+
+def _style(pattern: int) -> StyleShape:
+    """A box building, with window holes (0) or ledges (1), coloured by detail."""
+    occ = np.zeros((K, K, K), bool)
+    occ[12:52, 0:44, 16:48] = True
+    colors = np.full((K, K, K, 3), (200, 180, 150), np.uint8)
+    x, y, z = np.meshgrid(*(np.arange(K),) * 3, indexing="ij")
+    if pattern == 0:
+        holes = (y % 8 >= 3) & (y % 8 < 6) & (z % 8 >= 3) & (z % 8 < 6) & ((x < 14) | (x >= 50))
+        occ &= ~holes
+        colors[(x < 15) | (x >= 49)] = (60, 60, 90)
+    else:
+        ledges = (y % 8 == 0) & (x >= 10) & (x < 54) & (z >= 14) & (z < 50) & (y < 44)
+        occ |= ledges
+        colors[ledges] = (150, 40, 40)
+    return StyleShape(f"style{pattern}", occ, colors)
+
+
+@pytest.fixture(scope="module")
+def data(tmp_path_factory) -> Path:
+    root = tmp_path_factory.mktemp("train-data")
+    (root / "styles").mkdir()
+    (root / "content").mkdir()
+    for p in range(2):
+        save_style(root / "styles" / f"style{p}.npz", _style(p))
+    rng = np.random.default_rng(0)
+    for i in range(4):
+        c = np.zeros((8, 8, 8), bool)
+        lo = rng.integers(1, 3, 3)
+        hi = np.minimum(lo + rng.integers(3, 6, 3), 7)
+        c[lo[0]:hi[0], 0:hi[1], lo[2]:hi[2]] = True
+        save_coarse_npz(root / "content" / f"c{i}.npz", CoarseShape(c), "building")
+    return root
+
+
+@pytest.fixture
+def one_thread():
+    """One thread: fast and deterministic on a loaded 2-core machine."""
+    before = torch.get_num_threads()
+    torch.set_num_threads(1)
+    yield
+    torch.set_num_threads(before)
+
+
+def _env(tmp_path: Path) -> dict:
+    return {**os.environ, "OMP_NUM_THREADS": "1", "SHADDR_HOME": str(tmp_path / "home"),
+            "PYTHONPATH": str(REPO)}
+
+
+def _train_args(data: Path, out: Path, steps: int, *extra: str) -> list[str]:
+    return ["train", "--category", "building", "--preset", "smoke", "--steps", str(steps),
+            "--out", str(out), "--data", str(data / "content"), "--styles",
+            str(data / "styles"), *extra]
+
+
+def _whole_style_crops(data: Path, halo: int) -> tuple[list, CropSampler]:
+    styles = [prepare_style(_style(p)) for p in range(2)]
+    sampler = CropSampler(styles, [s.coarse for s in styles], halo, None, 2, 1,
+                          np.random.default_rng(0), torch.device("cpu"))
+    return [sampler.style(i) for i in range(2)], sampler
+
+
+def _geometry_recon(net: GeometryGenerator, codes: torch.Tensor, crops) -> float:
+    with torch.no_grad():
+        return sum(float(reconstruction_loss(net(c.coarse, codes[c.style])["fine"],
+                                             c.target_fine)) for c in crops)
+
+
+def _texture_recon(geo, gcodes, tex, tcodes, crops) -> float:
+    total = 0.0
+    with torch.no_grad():
+        for c in crops:
+            g = geo(c.coarse, gcodes[c.style])["fine"]
+            rgb = tex(c.coarse, gcodes[c.style], tcodes[c.style])["fine"]
+            for v in views_for(False):
+                total += float(reconstruction_loss(render(g, rgb, v).rgb,
+                                                   render(c.target_fine, c.colors, v).rgb))
+    return total
+
+
+def test_smoke_run_of_both_phases_reduces_reconstruction(data, tmp_path, one_thread):
+    out = tmp_path / "run"
+    ckpt_path = train_command("building", "all", "smoke", None, out, False, "cpu",
+                              data / "content", data / "styles")
+    smoke = PRESETS["smoke"]
+    ckpt = load_checkpoint(ckpt_path)
+    assert ckpt["phases"]["geometry"]["step"] == smoke.geometry_steps
+    assert ckpt["phases"]["texture"]["step"] == smoke.texture_steps
+    for name in ("losses_geometry.csv", "losses_texture.csv", "losses_geometry.png",
+                 "losses_texture.png", "model.pt", "config.json"):
+        assert (out / name).is_file(), name
+    rows = (out / "losses_geometry.csv").read_text().splitlines()
+    assert len(rows) == 1 + smoke.geometry_steps
+    assert sorted(p.name for p in (out / "previews").iterdir()) == [
+        f"geometry_{smoke.geometry_steps:06d}.png", f"texture_{smoke.texture_steps:06d}.png"]
+
+    model = load_model(out / "model.pt")
+    assert model.style_names == ["style0", "style1"]
+    assert model.texture is not None
+    torch.manual_seed(smoke.seed)  # the trainer's initial weights; codes start at zero
+    geo0, tex0 = GeometryGenerator(smoke.geometry), TextureGenerator(smoke.texture)
+    crops, _ = _whole_style_crops(data, max(geo0.halo, tex0.halo))
+    zero = torch.zeros(2, 8)
+    before = _geometry_recon(geo0, zero, crops)
+    after = _geometry_recon(model.geometry, model.geometry_codes, crops)
+    assert after < 0.7 * before
+    before = _texture_recon(model.geometry, model.geometry_codes, tex0, zero, crops)
+    after = _texture_recon(model.geometry, model.geometry_codes, model.texture,
+                           model.texture_codes, crops)
+    assert after < 0.7 * before
+
+
+def _all_tensors_equal(a, b) -> bool:
+    if isinstance(a, torch.Tensor):
+        return isinstance(b, torch.Tensor) and torch.equal(a, b)
+    if isinstance(a, dict):
+        return a.keys() == b.keys() and all(_all_tensors_equal(a[k], b[k]) for k in a)
+    if isinstance(a, (list, tuple)):
+        return len(a) == len(b) and all(_all_tensors_equal(x, y) for x, y in zip(a, b, strict=True))
+    return a == b
+
+
+def test_resume_after_a_kill_equals_an_uninterrupted_run(data, tmp_path):
+    steps = 12
+    cmd = [sys.executable, "-m", "shaddr_core.cli"]
+    env = _env(tmp_path)
+    whole, broken = tmp_path / "whole", tmp_path / "broken"
+    subprocess.run(cmd + _train_args(data, whole, steps), env=env, check=True,
+                   capture_output=True, timeout=300)
+
+    proc = subprocess.Popen(cmd + _train_args(data, broken, steps), env=env,
+                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    try:
+        deadline = time.time() + 120
+        while not (broken / "checkpoint.pt").exists() and time.time() < deadline:
+            time.sleep(0.02)
+        os.kill(proc.pid, signal.SIGKILL)
+    finally:
+        proc.wait(timeout=60)
+    killed = load_checkpoint(broken / "checkpoint.pt")
+    assert "texture" not in killed["phases"]
+    assert 0 < killed["phases"]["geometry"]["step"] < steps  # it died mid-phase
+    assert not list(broken.glob(".*.tmp"))
+
+    subprocess.run(cmd + _train_args(data, broken, steps, "--resume"), env=env, check=True,
+                   capture_output=True, timeout=300)
+    a, b = load_checkpoint(whole / "checkpoint.pt"), load_checkpoint(broken / "checkpoint.pt")
+    for phase in ("geometry", "texture"):
+        assert a["phases"][phase]["step"] == b["phases"][phase]["step"] == steps
+        assert _all_tensors_equal(a["phases"][phase]["models"], b["phases"][phase]["models"])
+        assert _all_tensors_equal(a["phases"][phase]["training"],
+                                  b["phases"][phase]["training"])
+    steps_logged = [int(r.split(",")[0]) for r in
+                    (broken / "losses_geometry.csv").read_text().splitlines()[1:]]
+    assert steps_logged == list(range(steps))  # no duplicates from the replayed steps
+
+
+def test_torchrun_two_processes_on_cpu(data, tmp_path):
+    out = tmp_path / "ddp"
+    cmd = [sys.executable, "-m", "torch.distributed.run", "--standalone", "--nproc_per_node",
+           "2", "-m", "shaddr_core.cli", *_train_args(data, out, 3)]
+    run = subprocess.run(cmd, env=_env(tmp_path), capture_output=True, text=True, timeout=300)
+    assert run.returncode == 0, run.stderr[-3000:]
+    ckpt = load_checkpoint(out / "checkpoint.pt")
+    assert ckpt["world_size"] == 2
+    assert ckpt["phases"]["geometry"]["step"] == ckpt["phases"]["texture"]["step"] == 3
+    assert len(ckpt["phases"]["geometry"]["rng"]) == 2  # one random stream per rank
+    assert ckpt["phases"]["geometry"]["rng"][0] != ckpt["phases"]["geometry"]["rng"][1]
+
+
+def test_contents_of_a_prepared_folder_are_its_train_split(tmp_path):
+    from shaddr_core.prepare import content_files, prepare
+
+    folder = prepare("building", tmp_path / "prepared", count=8, progress=False)
+    shapes = load_contents(get_category("building"), folder)
+    assert len(shapes) == len(content_files(folder, "train")) > 0
+    assert all(s.shape == (32, 32, 32) and s.dtype == bool for s in shapes)
+
+
+def test_random_crops_hold_surface_and_their_masks_are_never_empty(data):
+    styles = [prepare_style(_style(p)) for p in range(2)]
+    box = np.zeros((8, 8, 8), bool)
+    box[2:6, 0:5, 3:7] = True
+    sampler = CropSampler(styles, [box], halo=4, crop=5, margin=2, mask_dilation=1,
+                          rng=np.random.default_rng(1), device=torch.device("cpu"))
+    for _ in range(20):
+        c = sampler.content()
+        assert c.coarse.shape == (1, 1, 13, 13, 13)
+        assert c.coarse_box.any() and not c.coarse_box.all()  # the crop cuts the surface
+        assert c.mask_half.sum() > 0 and c.mask_fine.sum() > 0
+        s = sampler.style(1)
+        assert s.target_fine.shape == (1, 1, 40, 40, 40) and s.colors.shape == (1, 3, 40, 40, 40)
+        assert s.target_half.shape == (1, 1, 20, 20, 20)
+
+
+def test_symmetric_whole_shape_crops_start_at_the_mirror_plane(data):
+    styles = [prepare_style(_style(0))]
+    box = np.zeros((8, 8, 8), bool)
+    box[1:7, 1:7, 1:7] = True
+    kw = dict(halo=4, crop=None, margin=2, mask_dilation=1, rng=np.random.default_rng(0),
+              device=torch.device("cpu"))
+    whole = CropSampler(styles, [box], **kw).content(0).coarse_box
+    half = CropSampler(styles, [box], symmetric=True, **kw).content(0).coarse_box
+    assert whole.shape == (10, 10, 10)
+    assert half.shape == (10, 10, 7)  # z from the middle (4) minus the margin
+    assert np.array_equal(half, whole[:, :, 3:])
+
+
+def test_shares_are_disjoint_and_complete():
+    parts = [share(7, r, 3) for r in range(3)]
+    assert sorted(sum(parts, [])) == list(range(7))
+    assert all(parts)
+
+
+def test_missing_data_is_a_clear_error(data, tmp_path, capsys):
+    empty = tmp_path / "nothing"
+    with pytest.raises(VoxelFileError, match="no content shapes"):
+        train_command("building", "geometry", "smoke", 1, tmp_path / "o", False, "cpu",
+                      empty, data / "styles")
+    with pytest.raises(VoxelFileError, match="no style shapes"):
+        train_command("building", "geometry", "smoke", 1, tmp_path / "o", False, "cpu",
+                      data / "content", empty)
+    code = cli_main(["train", "--category", "building", "--data", str(empty), "--styles",
+                     str(data / "styles"), "--out", str(tmp_path / "o")])
+    err = capsys.readouterr().err
+    assert code == 1 and err.count("\n") == 1 and "prepare" in err
+
+
+def test_resume_and_texture_need_a_checkpoint(data, tmp_path):
+    with pytest.raises(CheckpointError, match="nothing to resume"):
+        train_command("building", "all", "smoke", 1, tmp_path / "o", True, "cpu",
+                      data / "content", data / "styles")
+    with pytest.raises(CheckpointError, match="geometry"):
+        train_command("building", "texture", "smoke", 1, tmp_path / "o", False, "cpu",
+                      data / "content", data / "styles")
+
+
+def test_checkpoint_files_are_checked(tmp_path):
+    bad = tmp_path / "bad.pt"
+    bad.write_bytes(b"not a checkpoint")
+    with pytest.raises(CheckpointError, match="cannot be read"):
+        load_checkpoint(bad)
+    atomic_save({"format": "something-else", "version": 1}, tmp_path / "other.pt")
+    with pytest.raises(CheckpointError, match="expected"):
+        load_model(tmp_path / "other.pt")
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["bad.pt", "other.pt"]
+
+
+def test_presets_round_trip_through_a_dict():
+    for preset in PRESETS.values():
+        assert TrainPreset.from_dict(preset.to_dict()) == preset
