@@ -1,0 +1,337 @@
+"""``shaddr-core evaluate``: geometry, paired and texture metrics over the test split.
+
+Every test content shape of a prepared folder (``shaddr-core prepare``) is detailized in every
+style that has a ground truth (the bundled styles of the procedural catalogue), by each method:
+
+- ``model``: the trained Detailizer (``--checkpoint``, else the bundled model if there is one);
+- ``ablation``: a second checkpoint, e.g. the single-resolution "DECOR-GAN-up" (``--ablation``);
+- ``nearest``: the coarse input upsampled by nearest neighbour, in the style's mean colour;
+- ``ground_truth``: the content's massing built in the style (the ceiling).
+
+and each output is scored with ``metrics``: Strict- and Loose-IoU against the input; LP-IoU
+and LP-F-score (0.95) against patches of all style shapes; LP-IoU at 0.98 over facade patches,
+and the share of facade patches that carry detail (are no plain wall) and match at 0.98;
+Div-IoU / Div-F-score over the outputs of each content shape; IoU with the ground truth and
+detail precision / recall; and a texture distance: the colour histogram of the output's
+rendered views (``render``) against those of each style shape, its distance to its own style
+and whether its own is the nearest.
+Figures are means over all outputs of a method.
+"""
+
+from __future__ import annotations
+
+import logging
+import time
+from collections.abc import Callable
+from dataclasses import asdict, dataclass
+from functools import partial
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from shaddr_core import metrics, paths, prepare
+from shaddr_core.categories import Category, get_category
+from shaddr_core.errors import CheckpointError, VoxelFileError
+from shaddr_core.formats.npz import load_coarse_npz, load_style
+from shaddr_core.procedural.catalog import STYLES
+from shaddr_core.render import THRESHOLD, render_views, views_for
+from shaddr_core.shapes import StyleShape
+from shaddr_core.style_library import list_styles
+from shaddr_core.voxels import bounding_box, crop_box, surface_voxels, upsample_nearest
+
+log = logging.getLogger(__name__)
+
+METHODS = ("model", "ablation", "nearest", "ground_truth")
+"""Methods in the order they are reported."""
+METRICS = ("strict_iou", "loose_iou", "lp_iou", "lp_fscore", "div_iou", "div_fscore",
+           "facade_lp_iou", "facade_detail", "gt_iou", "detail_precision", "detail_recall",
+           "texture_distance", "texture_nearest_own")
+"""The figures reported per method (means over its outputs)."""
+
+
+@dataclass(frozen=True)
+class EvalSettings:
+    """Sample sizes and seed of the patch metrics."""
+
+    n_patches: int = 1000
+    """Surface patches per output."""
+    n_facade: int = 1000
+    """Facade patches per output."""
+    n_candidates: int = 2000
+    """Candidate patches per style shape on its surface, and as many on its walls."""
+    seed: int = 0
+
+
+@dataclass
+class Output:
+    """One output to score: occupancy (K, K, K) bool, colours (K, K, K, 3) uint8."""
+
+    occupancy: np.ndarray
+    colors: np.ndarray
+
+
+Method = Callable[[np.ndarray, int], Output]
+"""A method under evaluation: (coarse (k, k, k) bool, style index) -> its output."""
+
+
+@dataclass
+class EvalShape:
+    """A test content shape: its index, coarse grid (k, k, k) bool, and its ground truth in a
+    style given by name."""
+
+    index: int
+    coarse: np.ndarray
+    ground_truth: Callable[[str], StyleShape]
+
+
+# ----- inputs ---------------------------------------------------------------------------------
+
+
+def eval_styles(category: str) -> list[StyleShape]:
+    """The category's library styles that have a ground truth generator, in library order."""
+    shapes = []
+    for entry in list_styles(category):
+        if entry.name not in STYLES:
+            log.warning("style %r has no procedural ground truth: not evaluated", entry.name)
+            continue
+        shapes.append(load_style(entry.path))
+    if not shapes:
+        raise VoxelFileError(paths.bundled_styles_dir(category),
+                             "no style shapes with a ground truth to evaluate against "
+                             "(run `shaddr-core build-styles`)")
+    return shapes
+
+
+def load_test_shapes(folder: Path, category: str, limit: int | None = None) -> list[EvalShape]:
+    """The test split of a prepared folder: the first ``limit`` shapes, taking every massing's
+    unturned shape before any turned one, so a small limit still spans many buildings."""
+    try:
+        index = prepare.load_index(folder)
+    except VoxelFileError as exc:
+        raise VoxelFileError(exc.path, f"{exc.problem} (run `shaddr-core prepare`)") from None
+    items = sorted((e for e in index["items"] if e["split"] == "test"),
+                   key=lambda e: (e["rotation"], e["index"]))
+    if not items:
+        raise VoxelFileError(Path(folder) / prepare.INDEX, "no test content shapes")
+    fine = get_category(category).fine
+    return [EvalShape(e["index"], load_coarse_npz(Path(folder) / e["file"], category).occupancy,
+                      partial(prepare.ground_truth, Path(folder), e["index"], resolution=fine))
+            for e in items[:limit]]
+
+
+def model_method(category: str, checkpoint: Path, device: str | None,
+                 style_names: list[str]) -> Method:
+    """The model in ``checkpoint`` as a method; evaluated style i is the model's style named
+    ``style_names[i]`` (a model without names takes the styles in library order)."""
+    from shaddr_core.detailize import Detailizer
+
+    detailizer = Detailizer.from_checkpoint(checkpoint, category=category, device=device)
+    names = detailizer.style_names or style_names
+    missing = [n for n in style_names if n not in names]
+    if missing:
+        raise CheckpointError(checkpoint, f"the model has no style {', '.join(missing)}")
+    codes = [names.index(n) for n in style_names]
+
+    def run(coarse: np.ndarray, style: int) -> Output:
+        state = detailizer.detailize(coarse, codes[style], codes[style])
+        return Output(state.occupancy > THRESHOLD,
+                      upsample_nearest(state.colors, detailizer.color_factor))
+
+    return run
+
+
+def _default_checkpoint(category: str) -> Path | None:
+    from shaddr_core.train.checkpoint import CHECKPOINT_NAME, MODEL_NAME
+
+    folder = paths.default_checkpoint_dir(category)
+    return folder if any((folder / n).is_file() for n in (MODEL_NAME, CHECKPOINT_NAME)) else None
+
+
+# ----- texture --------------------------------------------------------------------------------
+
+
+def visible_colors(occupancy: np.ndarray, colors: np.ndarray, symmetric: bool) -> np.ndarray:
+    """The colours of the first hits of every training view (``render.views_for``).
+
+    occupancy : (K, K, K) bool; colors : (K, K, K, 3) uint8 -> (n, 3) uint8
+    """
+    if not occupancy.any():
+        return np.zeros((0, 3), np.uint8)
+    lo, hi = bounding_box(occupancy)
+    occ, _ = crop_box(occupancy, lo, hi)
+    col, _ = crop_box(colors, lo, hi)
+    geometry = torch.from_numpy(occ.astype(np.float32))[None, None]  # (1, 1, X, Y, Z)
+    rgb = torch.from_numpy(np.moveaxis(col, -1, 0).astype(np.float32))[None]  # (1, 3, X, Y, Z)
+    pixels = []
+    for view in render_views(geometry, rgb, views_for(symmetric)).values():
+        hit = view.alpha[0, 0] > 0  # (R, C)
+        pixels.append(view.rgb[0].permute(1, 2, 0)[hit])  # (n, 3)
+    return torch.cat(pixels).round().to(torch.uint8).numpy()
+
+
+def style_histogram(style: StyleShape, symmetric: bool) -> np.ndarray:
+    """(B,) colour histogram of a style shape's rendered views."""
+    return metrics.color_histogram(visible_colors(style.occupancy, style.colors, symmetric))
+
+
+def mean_color(style: StyleShape) -> np.ndarray:
+    """(3,) uint8: the mean colour of a style's surface voxels."""
+    return style.colors[surface_voxels(style.occupancy)].mean(axis=0).round().astype(np.uint8)
+
+
+# ----- scoring --------------------------------------------------------------------------------
+
+
+def score_output(out: Output, coarse: np.ndarray, gt: np.ndarray, style: int,
+                 bank: metrics.StylePatchBank, style_hists: np.ndarray, symmetric: bool,
+                 settings: EvalSettings,
+                 patches: metrics.PatchScores | None = None) -> tuple[dict, metrics.PatchScores]:
+    """All per-output figures of ``out`` (made in style index ``style``), and its patch scores.
+
+    coarse : (k, k, k) bool input; gt : (K, K, K) bool ground truth; style_hists : (S, B)
+    patches : the output's patch scores when already known (outputs with the same geometry)
+    """
+    if patches is None:
+        patches = metrics.score_patches(out.occupancy, bank, settings.n_patches,
+                                        settings.n_facade, settings.seed)
+    detail = metrics.detail_scores(out.occupancy, gt, coarse)
+    hist = metrics.color_histogram(visible_colors(out.occupancy, out.colors, symmetric))
+    distances = metrics.histogram_distances(hist, style_hists)[0]  # (S,)
+    row = {
+        "strict_iou": metrics.strict_iou(out.occupancy, coarse),
+        "loose_iou": metrics.loose_iou(out.occupancy, coarse),
+        "lp_iou": metrics.lp_score(patches.iou),
+        "lp_fscore": metrics.lp_score(patches.fscore),
+        "facade_lp_iou": metrics.lp_score(patches.facade_iou, metrics.FACADE_THRESHOLD),
+        "facade_detail": metrics.facade_detail_score(patches),
+        "gt_iou": detail.iou,
+        "detail_precision": detail.precision,
+        "detail_recall": detail.recall,
+        "texture_distance": float(distances[style]),
+        "texture_nearest_own": float(np.argmin(distances) == style),
+    }
+    return row, patches
+
+
+def _summary(rows: list[dict]) -> dict:
+    return {m: round(float(np.mean([r[m] for r in rows])), 4) for m in METRICS
+            if rows and m in rows[0]}
+
+
+def run_evaluation(category: Category, shapes: list[EvalShape], styles: list[StyleShape],
+                   models: dict[str, Method], settings: EvalSettings | None = None,
+                   progress: bool = True) -> dict:
+    """Score every method on every test shape in every style.
+
+    category : grid sizes (``upsample``) and symmetry (which views are rendered)
+    styles : the style shapes (fine occupancy and colours), style index = place in the list
+    models : method name -> function (coarse, style index) -> Output; ``nearest`` and
+        ``ground_truth`` are always added
+    returns : {"methods": {method: {metric: mean}}, "outputs": one row of figures per output}
+    """
+    from tqdm import tqdm
+
+    settings = settings or EvalSettings()
+    bank = metrics.StylePatchBank([s.occupancy for s in styles], settings.n_candidates,
+                                  seed=settings.seed, factor=category.upsample)
+    style_hists = np.stack([style_histogram(s, category.symmetric) for s in styles])  # (S, B)
+    means = [mean_color(s) for s in styles]
+    rows: list[dict] = []
+    bar = tqdm(total=len(shapes) * len(styles), desc=f"evaluate {category.name}", unit="output",
+               disable=not progress)
+    for shape in shapes:
+        plain = upsample_nearest(shape.coarse, category.upsample)
+        nearest_patches = None  # the same geometry in every style: scored once
+        mine: dict[str, list[dict]] = {}
+        counts: dict[str, list[tuple[np.ndarray, np.ndarray]]] = {}
+        for t, style in enumerate(styles):
+            gt = shape.ground_truth(style.name)
+            outputs = {method: make(shape.coarse, t) for method, make in models.items()}
+            outputs["nearest"] = Output(plain, np.broadcast_to(means[t], (*plain.shape, 3)))
+            outputs["ground_truth"] = Output(gt.occupancy, gt.colors)
+            for method, out in outputs.items():
+                known = nearest_patches if method == "nearest" else None
+                row, patches = score_output(out, shape.coarse, gt.occupancy, t, bank,
+                                            style_hists, category.symmetric, settings, known)
+                if method == "nearest":
+                    nearest_patches = patches
+                row = {"method": method, "content": shape.index, "style": style.name, **row}
+                rows.append(row)
+                mine.setdefault(method, []).append(row)
+                counts.setdefault(method, []).append(
+                    (metrics.match_counts(patches.iou), metrics.match_counts(patches.fscore)))
+            bar.update()
+        for method, pairs in counts.items():
+            div_iou = metrics.diversity(np.stack([p[0] for p in pairs]))
+            div_f = metrics.diversity(np.stack([p[1] for p in pairs]))
+            for row, a, b in zip(mine[method], div_iou, div_f, strict=True):
+                row["div_iou"], row["div_fscore"] = float(a), float(b)
+    bar.close()
+    present = [m for m in METHODS if m in {r["method"] for r in rows}]
+    present += sorted({r["method"] for r in rows} - set(present))
+    return {"methods": {m: _summary([r for r in rows if r["method"] == m]) for m in present},
+            "outputs": rows}
+
+
+def evaluate(category: str, checkpoint: Path | None = None, ablation: Path | None = None,
+             content_dir: Path | None = None, limit: int | None = None,
+             settings: EvalSettings | None = None, device: str | None = None,
+             progress: bool = True) -> dict:
+    """``shaddr-core evaluate``: the methods of the module docstring on the test split of a
+    prepared folder, in every bundled style that has a ground truth.
+
+    checkpoint : the model (default: the bundled one; without either only the baselines and
+        the ground truth are evaluated)
+    returns : ``run_evaluation``'s result with the run's category, content folder, models,
+        styles, number of test shapes, settings and seconds
+    """
+    start = time.perf_counter()
+    settings = settings or EvalSettings()
+    cat = get_category(category)
+    content_dir = Path(content_dir) if content_dir else paths.default_data_dir(category)
+    shapes = load_test_shapes(content_dir, category, limit)
+    styles = eval_styles(category)
+    names = [s.name for s in styles]
+    checkpoint = checkpoint if checkpoint is not None else _default_checkpoint(category)
+    if checkpoint is None:
+        log.warning("no model to evaluate (no --checkpoint, no bundled model): baselines only")
+    models = {method: model_method(category, Path(path), device, names)
+              for method, path in (("model", checkpoint), ("ablation", ablation))
+              if path is not None}
+    log.info("evaluating %d test shapes x %d styles; loading took %.1f s", len(shapes),
+             len(styles), time.perf_counter() - start)
+    result = run_evaluation(cat, shapes, styles, models, settings, progress)
+    result = {
+        "category": category,
+        "content": str(content_dir),
+        "checkpoint": None if checkpoint is None else str(checkpoint),
+        "ablation": None if ablation is None else str(ablation),
+        "test_shapes": len(shapes),
+        "styles": names,
+        "settings": {**asdict(settings), "patch": metrics.PATCH,
+                     "lp_threshold": metrics.LP_THRESHOLD,
+                     "facade_threshold": metrics.FACADE_THRESHOLD},
+        **result,
+        "seconds": round(time.perf_counter() - start, 1),
+    }
+    log.info("evaluated %d outputs in %.1f s", len(result["outputs"]), result["seconds"])
+    return result
+
+
+def format_table(result: dict) -> str:
+    """The per-method means as a plain-text table: one row per metric, one column per method."""
+    methods = result["methods"]
+    width = max(len(m) for m in METRICS)
+    cols = [max(len(m), 6) for m in methods]
+    lines = [" ".join([f"{'metric':<{width}}", *(f"{m:>{w}}" for m, w in zip(methods, cols,
+                                                                          strict=True))])]
+    for metric in METRICS:
+        if not any(metric in f for f in methods.values()):
+            continue
+        cells = (f"{f.get(metric, float('nan')):>{w}.3f}" for f, w in zip(methods.values(), cols,
+                                                                          strict=True))
+        lines.append(" ".join([f"{metric:<{width}}", *cells]))
+    lines.append(f"{result['test_shapes']} test shapes x {len(result['styles'])} styles, "
+                 f"{result['seconds']:.0f} s")
+    return "\n".join(lines)

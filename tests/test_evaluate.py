@@ -1,0 +1,193 @@
+"""The evaluation driver on tiny grids: methods, baselines, ground truth, inputs and the CLI."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+import torch
+
+from shaddr_core import cli, content
+from shaddr_core import evaluate as E
+from shaddr_core.categories import Category
+from shaddr_core.detailize import Detailizer
+from shaddr_core.errors import CheckpointError, VoxelFileError
+from shaddr_core.formats.npz import save_style
+from shaddr_core.metrics import edges
+from shaddr_core.nets import GeometryGenerator, TextureGenerator
+from shaddr_core.prepare import prepare
+from shaddr_core.shapes import StyleShape
+from shaddr_core.style_library import StyleEntry
+from shaddr_core.train.checkpoint import atomic_save, model_from_checkpoint, new_checkpoint
+from shaddr_core.train.presets import SMOKE
+from shaddr_core.voxels import upsample_nearest
+
+TINY = Category("tiny", coarse=4, n_styles=2)
+COLORS = {"a": ((200, 40, 40), (120, 20, 20)), "b": ((40, 40, 200), (230, 230, 230))}
+SETTINGS = E.EvalSettings(n_patches=150, n_facade=100, n_candidates=400, seed=0)
+
+
+def _box(lo, hi, side: int = 4) -> np.ndarray:
+    grid = np.zeros((side,) * 3, bool)
+    grid[tuple(slice(a, b) for a, b in zip(lo, hi, strict=True))] = True
+    return grid
+
+
+def _styled(coarse: np.ndarray, name: str) -> StyleShape:
+    """``coarse`` built in style "a" (horizontal grooves) or "b" (vertical grooves), the grooves
+    in the style's second colour."""
+    fine = upsample_nearest(coarse, 8)
+    x, y, z = np.indices(fine.shape)
+    groove = edges(fine) & (((x + z) % 4 == 1) if name == "b" else (y % 4 == 1))
+    colors = np.empty((*fine.shape, 3), np.uint8)
+    colors[:] = COLORS[name][0]
+    colors[np.roll(groove, 1, axis=0) | np.roll(groove, -1, axis=0)] = COLORS[name][1]
+    return StyleShape(name, fine & ~groove, colors)
+
+
+@pytest.fixture(scope="module")
+def result():
+    styles = [_styled(_box((1, 0, 1), (3, 3, 3)), n) for n in ("a", "b")]
+    shapes = [E.EvalShape(i, c, lambda name, c=c: _styled(c, name))
+              for i, c in enumerate([_box((0, 0, 1), (3, 2, 3)), _box((1, 0, 0), (4, 3, 2))])]
+    names = [s.name for s in styles]
+
+    def perfect(coarse, t):
+        gt = _styled(coarse, names[t])
+        return E.Output(gt.occupancy, gt.colors)
+
+    def swapped(coarse, t):
+        return perfect(coarse, 1 - t)
+
+    return E.run_evaluation(TINY, shapes, styles, {"model": perfect, "ablation": swapped},
+                            SETTINGS, progress=False)
+
+
+def test_every_method_scores_every_shape_in_every_style(result):
+    assert list(result["methods"]) == ["model", "ablation", "nearest", "ground_truth"]
+    assert len(result["outputs"]) == 4 * 2 * 2
+    for figures in result["methods"].values():
+        assert list(figures) == list(E.METRICS)
+        assert all(0.0 <= v <= 1.0 for v in figures.values())
+
+
+def test_the_ground_truth_is_the_ceiling_and_a_perfect_model_reaches_it(result):
+    gt = result["methods"]["ground_truth"]
+    assert result["methods"]["model"] == gt
+    for key in ("strict_iou", "loose_iou", "gt_iou", "detail_precision", "detail_recall",
+                "div_iou", "texture_nearest_own"):
+        assert gt[key] == 1.0, key
+    assert gt["texture_distance"] < 0.1  # the style's colours, in other proportions
+    assert gt["facade_detail"] > 0.5  # grooved walls: detail that is matched
+
+
+def test_nearest_upsampling_keeps_the_input_and_adds_nothing(result):
+    near = result["methods"]["nearest"]
+    assert near["strict_iou"] == 1.0 and near["loose_iou"] == 1.0
+    assert near["detail_precision"] == 0.0 and near["detail_recall"] == 0.0
+    assert near["div_iou"] == 0.0 and near["div_fscore"] == 0.0  # one geometry for all styles
+    assert near["facade_detail"] == 0.0
+    assert near["gt_iou"] < 1.0
+    assert near["texture_distance"] > 5 * result["methods"]["ground_truth"]["texture_distance"]
+
+
+def test_swapped_styles_lose_diversity_and_texture(result):
+    swapped = result["methods"]["ablation"]
+    assert swapped["div_iou"] == 0.0 and swapped["texture_nearest_own"] == 0.0
+    assert swapped["gt_iou"] < 1.0 and swapped["texture_distance"] > 0.5
+    rows = [r for r in result["outputs"] if r["method"] == "ablation"]
+    assert {(r["content"], r["style"]) for r in rows} == {(0, "a"), (0, "b"), (1, "a"), (1, "b")}
+
+
+def test_format_table_shows_each_metric_for_each_method(result):
+    table = E.format_table({**result, "test_shapes": 2, "styles": ["a", "b"], "seconds": 3.0})
+    lines = table.splitlines()
+    assert lines[0].split() == ["metric", "model", "ablation", "nearest", "ground_truth"]
+    assert [ln.split()[0] for ln in lines[1:-1]] == list(E.METRICS)
+    recall = lines[1 + E.METRICS.index("detail_recall")].split()
+    assert recall[1:] == ["1.000", f"{result['methods']['ablation']['detail_recall']:.3f}",
+                          "0.000", "1.000"]
+    assert "2 test shapes x 2 styles" in lines[-1]
+
+
+def _write_model(path, style_names: list[str]) -> None:
+    category = Category("tiny10", coarse=10, n_styles=len(style_names))
+    torch.manual_seed(0)
+    geometry, texture = GeometryGenerator(SMOKE.geometry), TextureGenerator(SMOKE.texture)
+    with torch.no_grad():
+        geometry.outputs["to_fine"].bias.fill_(0.45)
+    ckpt = new_checkpoint(category, SMOKE, style_names, 1)
+    codes = {"table": torch.randn(len(style_names), 8)}
+    ckpt["phases"]["geometry"] = {"step": 5, "models": {
+        "geometry_generator": geometry.state_dict(), "geometry_codes": codes}}
+    ckpt["phases"]["texture"] = {"step": 3, "models": {
+        "texture_generator": texture.state_dict(), "texture_codes": {"table": -codes["table"]}}}
+    atomic_save(model_from_checkpoint(ckpt), path)
+
+
+def test_model_method_maps_styles_by_name(tmp_path):
+    _write_model(tmp_path / "model.pt", ["b", "a"])
+    run = E.model_method("tiny10", tmp_path, "cpu", ["a", "b"])
+    coarse = np.zeros((10, 10, 10), bool)
+    coarse[3:7, 0:5, 3:7] = True
+    out = run(coarse, 0)  # evaluated style "a" is the model's code 1
+    want = Detailizer.from_checkpoint(tmp_path, category="tiny10", device="cpu").detailize(
+        coarse, 1, 1)
+    assert out.occupancy.dtype == bool and out.occupancy.shape == (80, 80, 80)
+    np.testing.assert_array_equal(out.occupancy, want.occupancy > 0.4)
+    assert out.colors.shape == (80, 80, 80, 3) and out.colors.dtype == np.uint8
+    with pytest.raises(CheckpointError, match="no style c"):
+        E.model_method("tiny10", tmp_path, "cpu", ["a", "c"])
+
+
+def test_load_test_shapes_spans_massings_before_turns(tmp_path):
+    prepare("building", tmp_path, count=60, seed=0, progress=False)
+    everything = E.load_test_shapes(tmp_path, "building")
+    items = [content.content_item(0, s.index) for s in everything]
+    assert items and all(i.split == "test" for i in items)
+    assert [i.rotation for i in items] == sorted(i.rotation for i in items)
+    first = E.load_test_shapes(tmp_path, "building", limit=3)
+    assert [s.index for s in first] == [s.index for s in everything[:3]]
+    np.testing.assert_array_equal(first[0].coarse, content.coarse_shape(items[0]))
+    with pytest.raises(VoxelFileError, match="prepare"):
+        E.load_test_shapes(tmp_path / "nowhere", "building")
+
+
+def test_eval_styles_keeps_the_styles_with_a_ground_truth(tmp_path, monkeypatch):
+    shape = _styled(_box((1, 0, 1), (3, 3, 3)), "a")
+    for name in ("georgian", "custom"):
+        save_style(tmp_path / f"{name}.npz", StyleShape(name, shape.occupancy, shape.colors))
+    monkeypatch.setattr(E, "list_styles", lambda category: [
+        StyleEntry(n, tmp_path / f"{n}.npz", True) for n in ("custom", "georgian")])
+    styles = E.eval_styles("building")
+    assert [s.name for s in styles] == ["georgian"]
+    np.testing.assert_array_equal(styles[0].occupancy, shape.occupancy)
+    monkeypatch.setattr(E, "list_styles", lambda category: [])
+    with pytest.raises(VoxelFileError, match="build-styles"):
+        E.eval_styles("building")
+
+
+def test_cli_evaluate_passes_its_options_and_writes_json(tmp_path, monkeypatch, capsys):
+    seen = {}
+
+    def fake(category, checkpoint, ablation, content_dir, limit, settings, device):
+        seen.update(category=category, checkpoint=checkpoint, ablation=ablation,
+                    content=content_dir, limit=limit, settings=settings)
+        return {"category": category, "test_shapes": 1, "styles": ["a"], "seconds": 1.0,
+                "methods": {"nearest": {"strict_iou": 1.0}}, "outputs": [{"method": "nearest"}]}
+
+    monkeypatch.setattr(E, "evaluate", fake)
+    out = tmp_path / "r" / "eval.json"
+    code = cli.main(["evaluate", "--category", "building", "--content", str(tmp_path),
+                     "--limit", "3", "--patches", "50", "--candidates", "70", "--json",
+                     "--out", str(out), "--ablation", str(tmp_path / "abl.pt")])
+    assert code == 0
+    assert seen["limit"] == 3 and seen["content"] == tmp_path and seen["checkpoint"] is None
+    assert seen["ablation"] == tmp_path / "abl.pt"
+    assert seen["settings"] == E.EvalSettings(50, 50, 70, 0)
+    printed = json.loads(capsys.readouterr().out)
+    assert printed["methods"]["nearest"]["strict_iou"] == 1.0 and "outputs" not in printed
+    assert json.loads(out.read_text())["outputs"] == [{"method": "nearest"}]
+    cli.main(["evaluate", "--category", "building"])
+    assert "strict_iou" in capsys.readouterr().out

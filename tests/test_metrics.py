@@ -1,0 +1,247 @@
+"""Evaluation metrics on tiny hand-checkable grids."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from shaddr_core import metrics as M
+from shaddr_core.errors import GridError
+from shaddr_core.voxels import dilate, upsample_nearest
+
+
+def _box(shape, lo, hi) -> np.ndarray:
+    grid = np.zeros(shape, bool)
+    grid[tuple(slice(a, b) for a, b in zip(lo, hi, strict=True))] = True
+    return grid
+
+
+def _patch_iou(a: np.ndarray, b: np.ndarray) -> float:
+    union = np.count_nonzero(a | b)
+    return np.count_nonzero(a & b) / union if union else 1.0
+
+
+def _patch_f(qe, qn, ce, cn) -> float:
+    p = np.count_nonzero(qe & cn) / max(np.count_nonzero(qe), 1)
+    r = np.count_nonzero(ce & qn) / max(np.count_nonzero(ce), 1)
+    return 2 * p * r / (p + r) if p + r else 0.0
+
+
+# ----- coverage -------------------------------------------------------------------------------
+
+
+def test_iou_of_identical_disjoint_and_shifted_grids():
+    a = _box((10, 10, 10), (2, 2, 2), (6, 6, 6))
+    assert M.iou(a, a) == 1.0
+    assert M.iou(a, _box((10, 10, 10), (7, 7, 7), (9, 9, 9))) == 0.0
+    shifted = np.roll(a, 1, axis=0)  # overlap 3x4x4 = 48, union 5x4x4 = 80
+    assert M.iou(a, shifted) == pytest.approx(48 / 80)
+    assert M.iou(np.zeros((3, 3, 3)), np.zeros((3, 3, 3))) == 1.0
+    with pytest.raises(GridError):
+        M.iou(a, a[:5])
+
+
+def test_strict_and_loose_iou_against_the_coarse_input():
+    coarse = _box((4, 4, 4), (0, 0, 0), (2, 2, 1))  # 4 cells
+    fine = upsample_nearest(coarse, 8)
+    assert M.strict_iou(fine, coarse) == 1.0 and M.loose_iou(fine, coarse) == 1.0
+    grown = fine.copy()
+    grown[31, 31, 31] = True  # one voxel in an empty cell: pooled has 5 cells
+    assert M.strict_iou(grown, coarse) == pytest.approx(4 / 5)
+    assert M.loose_iou(grown, coarse) == 1.0
+    half = fine.copy()
+    half[:8] = False  # the cells at x = 0 are gone: 2 of 4 remain
+    assert M.strict_iou(half, coarse) == pytest.approx(2 / 4)
+    assert M.loose_iou(half, coarse) == pytest.approx(2 / 4)
+    with pytest.raises(GridError):
+        M.strict_iou(fine[:30], coarse)
+
+
+# ----- patches --------------------------------------------------------------------------------
+
+
+def test_edges_are_the_grid_minus_its_erosion():
+    cube = _box((7, 7, 7), (1, 1, 1), (6, 6, 6))  # 5^3, erosion 3^3
+    e = M.edges(cube)
+    assert e.sum() == 125 - 27 and not e[3, 3, 3] and e[1, 3, 3]
+    wall = _box((4, 4, 4), (0, 0, 0), (4, 4, 4))  # outside the grid counts as empty
+    assert M.edges(wall).sum() == 64 - 8
+
+
+def test_cut_patches_equal_slices_of_the_zero_padded_grid(random_grid, rng):
+    occ = random_grid((20, 18, 16), 0.4, seed=3)
+    occ[:, :, :3] = False  # an empty margin, so the cropping shortcut is exercised
+    size, half = 6, 3
+    centres = np.concatenate([rng.integers(0, occ.shape, size=(30, 3)),
+                              [[0, 0, 0], [19, 17, 15]]])
+    patches = M.cut_patches(occ, centres, size)
+    edge = M.edges(occ)
+    near = dilate(edge, 1)
+    for grid, got in ((occ, patches.occupancy), (edge, patches.edges),
+                      (near, patches.near_edges)):
+        padded = np.pad(grid, half)
+        for c, row in zip(centres, got, strict=True):
+            want = padded[c[0]:c[0] + size, c[1]:c[1] + size, c[2]:c[2] + size]
+            np.testing.assert_array_equal(row.reshape(size, size, size), want)
+
+
+def test_distinct_rows_index_back_to_the_rows(rng):
+    rows = rng.random((200, 70)) < 0.5
+    rows[100:] = rows[:100]  # every row twice
+    first, inverse = M._distinct_rows(rows)
+    assert len(first) == len(np.unique(rows, axis=0)) == 100
+    np.testing.assert_array_equal(rows[first][inverse], rows)
+
+
+def _patches(rng, n: int, side: int = 5, density: float = 0.5) -> M.Patches:
+    occ = rng.random((n, side, side, side)) < density
+    occ[: n // 2] = occ[n - n // 2:]  # some duplicates
+    edge = np.stack([M.edges(o) for o in occ])
+    near = np.stack([dilate(e, 1) for e in edge])
+    flat = [a.reshape(n, -1) for a in (occ, edge, near)]
+    return M.Patches(*flat)
+
+
+def test_best_iou_and_fscore_equal_brute_force(rng):
+    query, cand = _patches(rng, 17), _patches(rng, 23)
+    iou = M.best_iou(M.PatchSet(query), M.PatchSet(cand), chunk=5)
+    f = M.best_fscore(M.PatchSet(query), M.PatchSet(cand), chunk=5)
+    for i in range(len(query)):
+        want_iou = max(_patch_iou(query.occupancy[i], c) for c in cand.occupancy)
+        want_f = max(_patch_f(query.edges[i], query.near_edges[i], cand.edges[j],
+                              cand.near_edges[j]) for j in range(len(cand)))
+        assert iou[i] == pytest.approx(want_iou, abs=1e-6)
+        assert f[i] == pytest.approx(want_f, abs=1e-6)
+
+
+def test_a_patch_among_the_candidates_scores_one_and_none_scores_zero(rng):
+    query, cand = _patches(rng, 4), _patches(rng, 9)
+    both = M.Patches(*(np.concatenate([a, b]) for a, b in
+                       ((cand.occupancy, query.occupancy), (cand.edges, query.edges),
+                        (cand.near_edges, query.near_edges))))
+    qs = M.PatchSet(query)
+    np.testing.assert_allclose(M.best_iou(qs, M.PatchSet(both)), 1.0)
+    np.testing.assert_allclose(M.best_fscore(qs, M.PatchSet(both)), 1.0)
+    empty = M.PatchSet(query.take(np.zeros(0, int)))
+    assert M.best_iou(qs, empty).tolist() == [0.0] * 4
+
+
+def test_wall_normals_tell_walls_from_roofs():
+    occ = _box((40, 40, 40), (8, 0, 8), (32, 24, 32))
+    points = np.array([[8, 12, 20], [31, 12, 20], [20, 12, 8], [20, 23, 20], [8, 23, 8]])
+    # two x walls and a z wall at mid-height; the roof's middle; a roof corner (diagonal)
+    assert M.wall_normals(occ, points).tolist() == [True, True, True, False, False]
+    walls = M.wall_points(occ)
+    assert walls[8, 12, 20] and not walls[20, 23, 20] and not walls[20, 12, 20]
+
+
+def _grooved(coarse: np.ndarray, vertical: bool) -> np.ndarray:
+    """Nearest upsampling with 1-voxel grooves every 4 voxels in its skin: horizontal ones
+    (y % 4 == 1), or vertical ones ((x + z) % 4 == 1) on every wall."""
+    fine = upsample_nearest(coarse, 8)
+    x, y, z = np.indices(fine.shape)
+    groove = ((x + z) % 4 == 1) if vertical else (y % 4 == 1)
+    return fine & ~(M.edges(fine) & groove)
+
+
+@pytest.fixture(scope="module")
+def grooved_styles():
+    coarse = _box((4, 4, 4), (1, 0, 1), (3, 3, 3))
+    return coarse, [upsample_nearest(coarse, 8), _grooved(coarse, False),
+                    _grooved(coarse, True)]
+
+
+def test_an_output_equal_to_a_style_matches_it_everywhere(grooved_styles):
+    coarse, styles = grooved_styles
+    bank = M.StylePatchBank(styles, n_candidates=10_000, size=8)  # every surface voxel
+    scores = M.score_patches(styles[1], bank, n_patches=300, n_facade=200)
+    assert len(scores.iou) == 300 and len(scores.facade_iou) == 200
+    assert M.lp_score(scores.iou) == 1.0 and M.lp_score(scores.fscore) == 1.0
+    assert M.match_counts(scores.iou)[1] == 300
+    assert M.lp_score(scores.facade_iou, M.FACADE_THRESHOLD) == 1.0
+    # every facade patch has a groove, so no plain wall is within 0.98 of it
+    assert M.facade_detail_score(scores) == 1.0
+    assert M.match_counts(scores.facade_iou, M.FACADE_THRESHOLD).tolist() == [0, 200, 0]
+    plain = M.score_patches(styles[0], bank, n_patches=300, n_facade=200)
+    assert M.match_counts(plain.iou)[0] == 300
+    assert plain.facade_plain.min() == 1.0 and M.facade_detail_score(plain) == 0.0
+    # a flat wall is within 0.95 of a horizontally grooved one here and there, never of a
+    # vertically grooved one, and never within 0.98
+    assert 0 < M.match_counts(plain.iou)[1] < 300 and M.match_counts(plain.iou)[2] == 0
+    assert M.match_counts(plain.facade_iou, M.FACADE_THRESHOLD).tolist() == [200, 0, 0]
+    # walls that moved are still plain: the coarse input grown by a voxel adds no detail
+    grown = upsample_nearest(dilate(coarse, 1), 8)
+    assert M.facade_detail_score(M.score_patches(grown, bank, 300, 200)) == 0.0
+
+
+def test_score_patches_is_seeded_and_handles_an_empty_output(grooved_styles):
+    _, styles = grooved_styles
+    bank = M.StylePatchBank(styles, n_candidates=50, size=8, seed=1)
+    a = M.score_patches(styles[2], bank, n_patches=40, n_facade=40, seed=5)
+    b = M.score_patches(styles[2], bank, n_patches=40, n_facade=40, seed=5)
+    np.testing.assert_array_equal(a.iou, b.iou)
+    empty = M.score_patches(np.zeros_like(styles[0]), bank)
+    assert empty.iou.shape == (0, 3) and M.lp_score(empty.iou) == 0.0
+    assert M.facade_detail_score(empty) == 0.0
+
+
+def test_lp_score_and_match_counts_on_given_scores():
+    best = np.array([[0.99, 0.2], [0.5, 0.96], [0.9, 0.94], [0.97, 0.97]])
+    assert M.lp_score(best) == pytest.approx(3 / 4)
+    assert M.lp_score(best, 0.98) == pytest.approx(1 / 4)
+    assert M.match_counts(best).tolist() == [2, 2]
+
+
+def test_diversity_subtracts_the_mean_over_outputs():
+    # style 0 matches everything; without the mean, outputs 1 and 2 would pick it
+    counts = np.array([[9, 2, 2], [9, 6, 2], [9, 2, 6]])
+    assert M.diversity(counts).tolist() == [True, True, True]
+    assert M.diversity(np.array([[5, 1], [1, 5]])).tolist() == [True, True]
+    assert M.diversity(np.array([[5, 1], [5, 1]])).tolist() == [False, False]  # one pattern
+    assert M.diversity(np.array([[1, 5], [5, 1]])).tolist() == [False, False]  # swapped
+    assert M.diversity(np.array([[4, 4], [2, 2]])).tolist() == [False, False]  # ties
+    with pytest.raises(GridError):
+        M.diversity(np.ones((2, 3)))
+
+
+# ----- paired with ground truth ---------------------------------------------------------------
+
+
+def test_detail_precision_and_recall_with_known_detail_sets():
+    coarse = _box((2, 2, 2), (0, 0, 0), (1, 1, 1))
+    up = upsample_nearest(coarse, 4)  # a 4^3 cube in an 8^3 grid: 64 voxels
+    gt = up.copy()
+    added = [(5, 0, 0), (6, 0, 0), (7, 0, 0), (5, 1, 0)]
+    carved = [(0, 0, 0), (1, 0, 0), (2, 0, 0), (3, 0, 0)]
+    for v in added:
+        gt[v] = True
+    for v in carved:
+        gt[v] = False
+    out = up.copy()
+    out[5, 0, 0] = out[6, 0, 0] = True  # two of the added voxels
+    out[0, 3, 3] = False  # a wrong carve
+    s = M.detail_scores(out, gt, coarse)
+    assert s.recall == pytest.approx(2 / 8)
+    assert s.precision == pytest.approx(2 / 3)
+    assert s.iou == pytest.approx(M.iou(out, gt))
+    perfect = M.detail_scores(gt, gt, coarse)
+    assert (perfect.iou, perfect.precision, perfect.recall) == (1.0, 1.0, 1.0)
+    plain = M.detail_scores(up, gt, coarse)
+    assert (plain.precision, plain.recall) == (0.0, 0.0)
+    assert plain.iou == pytest.approx(60 / 68)
+
+
+# ----- texture --------------------------------------------------------------------------------
+
+
+def test_color_histograms_and_their_distances():
+    red = np.tile([[250, 10, 10]], (6, 1)).astype(np.uint8)
+    blue = np.tile([[10, 10, 250]], (2, 1)).astype(np.uint8)
+    h = M.color_histogram(np.concatenate([red, blue]), bins=4)
+    assert h.shape == (64,) and h.sum() == pytest.approx(1.0)
+    assert h[(3 * 4 + 0) * 4 + 0] == pytest.approx(0.75)  # red: bins (3, 0, 0)
+    assert h[(0 * 4 + 0) * 4 + 3] == pytest.approx(0.25)
+    hr, hb = M.color_histogram(red, 4), M.color_histogram(blue, 4)
+    d = M.histogram_distances(np.stack([hr, hb]), np.stack([hr, hb, h]))
+    np.testing.assert_allclose(d, [[0, 1, 0.25], [1, 0, 0.75]])
+    assert M.color_histogram(np.zeros((0, 3), np.uint8)).sum() == 0
