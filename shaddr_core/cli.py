@@ -171,7 +171,7 @@ def _add_bench(sub) -> None:
         from shaddr_core.bench import run_bench
 
         result = run_bench(args.category, args.checkpoint, args.paper_size, args.shapes,
-                           args.repeats, args.device)
+                           args.repeats, args.device, args.threads)
         if args.json:
             print(json.dumps(result, indent=2))
         else:
@@ -187,6 +187,8 @@ def _add_bench(sub) -> None:
                    help="model to time (default: the bundled one, else an untrained CPU preset)")
     p.add_argument("--shapes", type=int, default=4, help="coarse shapes to time (default 4)")
     p.add_argument("--repeats", type=int, default=3, help="timed passes per shape (default 3)")
+    p.add_argument("--threads", type=int, default=None,
+                   help="torch threads (default: all cores)")
     p.add_argument("--device", choices=("cpu", "cuda"), default=None,
                    help="default: CUDA when available")
     p.set_defaults(func=run)

@@ -109,7 +109,11 @@ class BiasedConv(nn.Module):
             return self._conv(x, self.conv.bias)
         if code.dim() == 2 and code.shape[0] == 1:
             # One vector code: fold W z into the conv's own bias, which costs nothing (a
-            # separate broadcast add over a 256^3 activation costs as much as the conv).
-            return self._conv(x, self.conv.bias + self.code(code)[0])
+            # separate broadcast add over a 256^3 activation costs as much as the conv). In the
+            # weights' precision, outside autocast: a (1, 8) x (8, C) bf16 matmul takes ~11 ms
+            # on CPU, a float32 one microseconds.
+            with torch.autocast(x.device.type, enabled=False):
+                bias = self.conv.bias + self.code(code.to(self.code.weight.dtype))[0]
+            return self._conv(x, bias)
         y = self._conv(x, self.conv.bias)
         return y + code_bias(self.code, code, scale, offset, tuple(y.shape[2:])).to(y.dtype)

@@ -1,0 +1,171 @@
+"""``shaddr-core bench``: how long detailization takes on this machine, as JSON.
+
+On a fixed set of coarse shapes (the category's bundled templates, else deterministic content
+shapes) it times, through the same ``EditSession`` the app's worker runs:
+
+- ``full_ms``: coarse grid to mesh, whole shape (``network_ms`` + ``mesh_ms``);
+- ``edit_ms``: one 3x3x3 brush stroke to the updated mesh, incremental;
+- ``edit_full_ms``: the same edited grid regenerated in full;
+- ``full_cpu_ms``, ``edit_cpu_ms``: the process's CPU time (all threads) in those passes, and
+  ``load_average``: on a busy machine wall times grow, CPU times much less.
+
+Each figure is the median over shapes and repeats, after one untimed warm-up per shape (the
+first pass over a new input size prepares the convolution kernels). Timings do not depend on
+the weights, so without a trained model an untrained one of the CPU preset is timed
+(``--paper-size``: of the authors' network size), its output biased to fill the generator
+mask so that meshing has a surface of a building's size to extract.
+"""
+
+from __future__ import annotations
+
+import logging
+import os
+import resource
+import time
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from shaddr_core.categories import get_category
+from shaddr_core.detailize import Detailizer, EditSession, load_detailizer
+from shaddr_core.paths import default_checkpoint_dir, templates_dir
+from shaddr_core.surface import Box
+from shaddr_core.voxels import bounding_box
+from shaddr_core.worker import Request
+
+log = logging.getLogger(__name__)
+
+BRUSH = 3
+"""Side of the brush stroke (coarse voxels)."""
+
+
+def bench_shapes(category: str, count: int) -> list[tuple[str, np.ndarray]]:
+    """The first ``count`` bundled templates by name, else deterministic content shapes."""
+    from shaddr_core.formats import COARSE_SUFFIXES, load_coarse
+
+    folder = templates_dir(category)
+    files = sorted(p for p in folder.glob("*") if p.suffix.lower() in COARSE_SUFFIXES) \
+        if folder.is_dir() else []
+    if files:
+        return [(p.stem, load_coarse(p, category).occupancy) for p in files[:count]]
+    if category != "building":
+        raise FileNotFoundError(f"no templates in {folder} to benchmark {category!r} on")
+    from shaddr_core.content import coarse_shape, content_item
+
+    log.info("no templates in %s: timing %d content shapes", folder, count)
+    return [(f"content-{i}", coarse_shape(content_item(0, 4 * i))) for i in range(count)]
+
+
+def brush_stroke(coarse: np.ndarray, size: int = BRUSH) -> tuple[np.ndarray, Box]:
+    """A ``size``^3 stroke against the shape's +x side at mid-height, as a click on a wall
+    adds it (the -x side if +x has no room; carved from the shape if neither has).
+
+    coarse : (k, k, k) bool -> the edited grid and the stroke's box (lo, hi)
+    """
+    lo, hi = bounding_box(coarse)
+    k = coarse.shape[0]
+    if hi[0] + size <= k:
+        x0, value, face = hi[0], True, hi[0] - 1
+    elif lo[0] >= size:
+        x0, value, face = lo[0] - size, True, lo[0]
+    else:
+        x0, value, face = hi[0] - size, False, hi[0] - 1
+    layer = np.argwhere(coarse[face])  # (n, 2) occupied (y, z) in the outermost layer
+    y, z = np.median(layer, axis=0).astype(int) - size // 2
+    y = int(np.clip(y, 0, k - size))
+    z = int(np.clip(z, 0, k - size))
+    box = ((int(x0), y, z), (int(x0) + size, y + size, z + size))
+    edited = coarse.copy()
+    edited[x0:x0 + size, y:y + size, z:z + size] = value
+    return edited, box
+
+
+def _untrained(category: str, preset_name: str, device: str | None) -> Detailizer:
+    from shaddr_core.nets import GeometryGenerator, TextureGenerator
+    from shaddr_core.train.presets import get_preset
+
+    cat = get_category(category)
+    preset = get_preset(preset_name)
+    torch.manual_seed(0)
+    codes = torch.randn(cat.n_styles, 8) * 0.1
+    geometry = GeometryGenerator(preset.geometry)
+    with torch.no_grad():  # occupancy ~1 inside the generator mask: a mesh of realistic size
+        geometry.outputs["to_fine"].bias.fill_(1.0)
+    return Detailizer(cat, geometry, TextureGenerator(preset.texture), codes, codes,
+                      device=device)
+
+
+def bench_model(category: str, checkpoint: Path | None, paper_size: bool,
+                device: str | None) -> tuple[Detailizer, str]:
+    """The model to time and a line saying which it is."""
+    if paper_size:
+        return _untrained(category, "paper", device), "untrained, paper preset"
+    if checkpoint is None and (default_checkpoint_dir(category) / "model.pt").is_file():
+        checkpoint = default_checkpoint_dir(category)
+    if checkpoint is not None:
+        return load_detailizer(category, checkpoint, device), str(checkpoint)
+    return _untrained(category, "cpu", device), "untrained, cpu preset"
+
+
+def run_bench(category: str, checkpoint: Path | None = None, paper_size: bool = False,
+              shapes: int = 4, repeats: int = 3, device: str | None = None,
+              threads: int | None = None) -> dict:
+    """Median timings (ms) over ``shapes`` coarse shapes x ``repeats``; see the module doc.
+
+    threads : torch threads (default: all cores; fewer helps on a machine that is busy)
+    """
+    from tqdm import tqdm
+
+    detailizer, model = bench_model(category, checkpoint, paper_size, device)
+    if threads:
+        torch.set_num_threads(threads)
+    session = EditSession(detailizer)
+    samples: dict[str, list[float]] = {k: [] for k in
+                                       ("full_ms", "network_ms", "mesh_ms", "edit_ms",
+                                        "edit_network_ms", "edit_mesh_ms", "edit_full_ms",
+                                        "full_cpu_ms", "edit_cpu_ms")}
+    faces = []
+    todo = bench_shapes(category, shapes)
+    with tqdm(total=len(todo) * (1 + repeats), desc="bench", unit="pass", leave=False) as bar:
+        for _, coarse in todo:
+            edited, box = brush_stroke(coarse)
+            session.run(Request(coarse, 0, 0, None))  # warm-up: kernels for this size
+            session.run(Request(edited, 0, 0, box))
+            bar.update()
+            for _ in range(repeats):
+                c0 = time.process_time()
+                full = session.run(Request(coarse, 0, 0, None)).timings
+                c1 = time.process_time()
+                edit = session.run(Request(edited, 0, 0, box))
+                c2 = time.process_time()
+                again = session.run(Request(edited, 0, 0, None)).timings
+                samples["full_cpu_ms"].append(1000 * (c1 - c0))
+                samples["edit_cpu_ms"].append(1000 * (c2 - c1))
+                samples["full_ms"].append(full["total_ms"])
+                samples["network_ms"].append(full["network_ms"])
+                samples["mesh_ms"].append(full["mesh_ms"])
+                samples["edit_ms"].append(edit.timings["total_ms"])
+                samples["edit_network_ms"].append(edit.timings["network_ms"])
+                samples["edit_mesh_ms"].append(edit.timings["mesh_ms"])
+                samples["edit_full_ms"].append(again["total_ms"])
+                faces.append(len(edit.mesh.faces))
+                bar.update()
+    result: dict = {k: round(float(np.median(v)), 1) for k, v in samples.items()}
+    result.update(
+        edit_speedup=round(result["edit_full_ms"] / result["edit_ms"], 2),
+        peak_rss_mb=round(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024, 1),
+        threads=torch.get_num_threads(),
+        cpus=os.cpu_count(),
+        load_average=round(os.getloadavg()[0], 2),
+        device=str(detailizer.device),
+        precision=detailizer.precision,
+        model=model,
+        halo=detailizer.halo,
+        shapes=[name for name, _ in todo],
+        repeats=repeats,
+        median_faces=int(np.median(faces)),
+        category=category,
+    )
+    return result
+

@@ -1,0 +1,400 @@
+"""Checkpoint -> Detailizer: coarse voxels + styles -> fine occupancy and colours.
+
+A full pass runs the generators over the occupied box only (the coarse bounding box dilated by
+the generator mask's one voxel), padded by the networks' halo. An incremental pass, after an
+edit of a few coarse voxels, reruns them over the edit's box widened by the halo (the farthest
+any output depends on an input) and pastes that into the previous result. The convolutions are
+valid (no padding), so both passes compute the same numbers for every output voxel.
+
+Symmetric categories generate the upper half along z (``z >= k / 2``) and mirror it.
+
+``EditSession`` chains a Detailizer and a ``surface.BlockMesher``: the engine the inference
+worker runs, and what ``shaddr-core bench`` times.
+"""
+
+from __future__ import annotations
+
+import logging
+import os
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from shaddr_core.categories import CATEGORIES, Category
+from shaddr_core.errors import CheckpointError, GridError
+from shaddr_core.nets import GeometryGenerator, TextureGenerator
+from shaddr_core.nets.layers import CODE_DIM
+from shaddr_core.shapes import check_grid
+from shaddr_core.surface import BlockMesher, Box, union_box
+from shaddr_core.voxels import bounding_box, crop_box, dilate
+from shaddr_core.worker import Request, Result
+
+log = logging.getLogger(__name__)
+
+@dataclass
+class Detailed:
+    """A detailized shape and what it was made from.
+
+    occupancy : (K, K, K) float32, the masked generator output; the surface is at level 0.4
+    colors : (K/f, K/f, K/f, 3) uint8 (f = ``Detailizer.color_factor``); only the colours of
+        occupied voxels are meaningful (the texture generator is not masked)
+    coarse : (k, k, k) bool, the input
+    box : fine voxels ``(lo, hi)`` written by the pass that made this state; outside it the
+        arrays equal those of the previous state (an update) or are zero (a full pass)
+    """
+
+    occupancy: np.ndarray
+    colors: np.ndarray
+    coarse: np.ndarray
+    geometry_style: int
+    texture_style: int
+    box: Box
+
+
+def _box(lo: np.ndarray, hi: np.ndarray) -> Box:
+    return tuple(int(v) for v in lo), tuple(int(v) for v in hi)  # type: ignore[return-value]
+
+
+def default_threads() -> int:
+    """The CPU cores this process may use."""
+    return len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count()
+
+
+def _bf16_ok(device: torch.device) -> bool:
+    if device.type == "cuda":
+        return torch.cuda.is_bf16_supported()
+    return bool(torch.backends.mkldnn.is_available()
+                and torch.ops.mkldnn._is_mkldnn_bf16_supported())
+
+
+UNTEXTURED = (178, 178, 178)
+"""The colour of every voxel when a model has no texture generator yet."""
+
+
+class Detailizer:
+    """Trained generators + style codes -> ``detailize`` (full) and ``update`` (incremental).
+
+    geometry_codes, texture_codes : (n_styles, 8) the learnt code tables; ``texture`` and
+        ``texture_codes`` are None for a model trained for geometry only (grey colours).
+    device : "cpu", "cuda" or None (CUDA when available).
+    precision : "bf16" (autocast; the default where the hardware has it) or "fp32".
+    """
+
+    def __init__(self, category: Category, geometry: GeometryGenerator,
+                 texture: TextureGenerator | None, geometry_codes: torch.Tensor,
+                 texture_codes: torch.Tensor | None, device: str | torch.device | None = None,
+                 precision: str | None = None, style_names: list[str] | None = None) -> None:
+        if device is None:
+            device = "cuda" if torch.cuda.is_available() else "cpu"
+        self.device = torch.device(device)
+        if precision is None:
+            precision = "bf16" if _bf16_ok(self.device) else "fp32"
+        if precision not in ("bf16", "fp32"):
+            raise ValueError(f"precision: expected 'bf16' or 'fp32', got {precision!r}")
+        self.precision = precision
+        self.category = category
+        if self.device.type == "cpu":
+            torch.set_num_threads(default_threads())
+        self.geometry = self._prepare(geometry)
+        self.texture = None if texture is None else self._prepare(texture)
+        self.geometry_codes = geometry_codes.detach().float().to(self.device)
+        self.texture_codes = (self.geometry_codes if texture_codes is None
+                              else texture_codes.detach().float().to(self.device))
+        self.style_names = list(style_names or [])
+        self.halo = geometry.halo if texture is None else max(geometry.halo, texture.halo)
+        """Coarse voxels an output depends on in every direction (the receptive field)."""
+        if texture is None:
+            self.color_factor = 8
+        else:
+            self.color_factor = 8 // texture.tap_scale[self._texture_output]
+        """Fine resolution / colour resolution: 1 (colours at K), 2 (at K/2), 8 (untextured)."""
+
+    @classmethod
+    def from_checkpoint(cls, path: str | Path, category: str | None = None,
+                        device: str | torch.device | None = None,
+                        precision: str | None = None) -> Detailizer:
+        """Load a model file (``model.pt``), a training checkpoint, or a folder holding one.
+
+        Raises CheckpointError naming the file if it is missing, unreadable, of another format
+        version, made for another category than ``category``, or its shapes do not fit.
+        """
+        from shaddr_core.train.checkpoint import CHECKPOINT_NAME, MODEL_NAME, load_model
+
+        path = Path(path)
+        if path.is_dir():
+            path = next((path / n for n in (MODEL_NAME, CHECKPOINT_NAME)
+                         if (path / n).is_file()), path / MODEL_NAME)
+        model = load_model(path)
+        name = model.category.name
+        if category is not None and name != category:
+            raise CheckpointError(path, f"is a {name!r} model, not {category!r}")
+        known = CATEGORIES.get(name)
+        if known is not None and (known.coarse, known.fine) != (model.category.coarse,
+                                                                 model.category.fine):
+            raise CheckpointError(path, f"grid {model.category.coarse}^3 -> "
+                                        f"{model.category.fine}^3 does not match {name!r} "
+                                        f"({known.coarse}^3 -> {known.fine}^3)")
+        tables = [("geometry codes", model.geometry_codes)]
+        if model.texture_codes is not None:
+            tables.append(("texture codes", model.texture_codes))
+        n = len(model.style_names)
+        for label, table in tables:
+            if table.dim() != 2 or table.shape[1] != CODE_DIM or table.shape[0] != n:
+                raise CheckpointError(path, f"{label}: expected ({n}, {CODE_DIM}) for "
+                                            f"{n} styles, got {tuple(table.shape)}")
+        log.info("loaded %s (%s, %d styles, steps %s)", path, name, n, model.steps)
+        return cls(model.category, model.geometry, model.texture, model.geometry_codes,
+                   model.texture_codes, device, precision, model.style_names)
+
+    def _prepare(self, net: torch.nn.Module) -> torch.nn.Module:
+        net = net.to(self.device).eval().to(memory_format=torch.channels_last_3d)
+        for p in net.parameters():
+            p.requires_grad_(False)
+        return net
+
+    @property
+    def _texture_output(self) -> str:
+        return "fine" if "to_fine" in self.texture.outputs else "half"
+
+    @property
+    def n_styles(self) -> int:
+        return len(self.geometry_codes)
+
+    # ----- checks ------------------------------------------------------------------------------
+
+    def _check(self, coarse: np.ndarray, geometry_style: int, texture_style: int) -> np.ndarray:
+        coarse = np.asarray(coarse)
+        check_grid(coarse, "coarse", cube=True)
+        k = self.category.coarse
+        if coarse.shape != (k, k, k) or coarse.dtype != np.bool_:
+            raise GridError(f"coarse: expected bool {(k, k, k)} for {self.category.name}, "
+                            f"got {coarse.dtype} {coarse.shape}")
+        for label, s in (("geometry style", geometry_style), ("texture style", texture_style)):
+            if not 0 <= int(s) < self.n_styles:
+                names = f" ({', '.join(self.style_names)})" if self.style_names else ""
+                raise GridError(f"{label}: expected 0 .. {self.n_styles - 1}{names}, got {s}")
+        return coarse
+
+    # ----- the networks over one box -----------------------------------------------------------
+
+    def _run(self, coarse: np.ndarray, lo: np.ndarray, hi: np.ndarray, geometry_style: int,
+             texture_style: int) -> tuple[np.ndarray, np.ndarray]:
+        """Outputs for the coarse voxels ``[lo, hi)``, n = hi - lo.
+
+        Returns occupancy (8 n0, 8 n1, 8 n2) float32 and colours (8 n0 / f, ..., 3) uint8.
+        """
+        block, _ = crop_box(coarse, lo, hi, pad=self.halo)
+        x = torch.from_numpy(block.astype(np.float32))[None, None].to(self.device)
+        x = x.contiguous(memory_format=torch.channels_last_3d)  # (1, 1, n + 2h, ...)
+        gcode = self.geometry_codes[geometry_style][None]  # (1, 8)
+        tcode = self.texture_codes[texture_style][None]
+
+        def cut(net: torch.nn.Module) -> torch.Tensor:  # the input with that net's own halo
+            c = self.halo - net.halo
+            return x[:, :, c:x.shape[2] - c, c:x.shape[3] - c, c:x.shape[4] - c]
+
+        bf16 = self.precision == "bf16"
+        with torch.inference_mode(), torch.autocast(self.device.type, dtype=torch.bfloat16,
+                                                    enabled=bf16):
+            occ = self.geometry(cut(self.geometry), gcode)["fine"][0, 0]  # (8n0, 8n1, 8n2)
+            occ = occ.float().cpu().numpy()
+            if self.texture is None:
+                rgb = np.empty((*(hi - lo), 3), np.uint8)
+                rgb[...] = UNTEXTURED
+                return occ, rgb
+            rgb = self.texture(cut(self.texture), gcode, tcode)[self._texture_output][0]
+            # (3, D, H, W) channels-last in memory -> (D, H, W, 3) in memory order, then uint8
+            rgb = (rgb.permute(1, 2, 3, 0).float().clamp(0, 1) * 255).round().to(torch.uint8)
+        return occ, rgb.cpu().numpy()
+
+    # ----- full and incremental passes ---------------------------------------------------------
+
+    def _region(self, coarse: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> Box | None:
+        """``[lo, hi)`` cut to the grid (and to the generated half); None if nothing is left."""
+        k = self.category.coarse
+        lo = np.maximum(lo, 0)
+        hi = np.minimum(hi, k)
+        if self.category.symmetric:
+            lo[2] = max(lo[2], k // 2)
+        if np.any(hi <= lo):
+            return None
+        return _box(lo, hi)
+
+    def _paste(self, state: Detailed, coarse: np.ndarray, region: Box, geometry_style: int,
+               texture_style: int) -> Box:
+        """Compute ``region`` (coarse) into ``state``'s arrays; returns the fine box written."""
+        lo, hi = np.array(region[0]), np.array(region[1])
+        occ, rgb = self._run(coarse, lo, hi, geometry_style, texture_style)
+        f = self.color_factor
+        flo, fhi = 8 * lo, 8 * hi
+        state.occupancy[tuple(slice(a, b) for a, b in zip(flo, fhi, strict=True))] = occ
+        state.colors[tuple(slice(a // f, b // f) for a, b in zip(flo, fhi, strict=True))] = rgb
+        if self.category.symmetric:  # mirror the generated z range into the lower half
+            big = self.category.fine
+            for arr, r in ((state.occupancy, 1), (state.colors, f)):
+                xs, ys = slice(flo[0] // r, fhi[0] // r), slice(flo[1] // r, fhi[1] // r)
+                z0, z1, side = flo[2] // r, fhi[2] // r, big // r
+                arr[xs, ys, side - z1:side - z0] = arr[xs, ys, z0:z1][:, :, ::-1]
+            flo[2] = big - fhi[2]
+        return _box(flo, fhi)
+
+    def empty(self) -> Detailed:
+        """The state of an empty grid: nothing generated."""
+        k, big = self.category.coarse, self.category.fine
+        side = big // self.color_factor
+        return Detailed(np.zeros((big, big, big), np.float32),
+                        np.zeros((side, side, side, 3), np.uint8), np.zeros((k, k, k), bool),
+                        0, 0, ((0, 0, 0), (0, 0, 0)))
+
+    def detailize(self, coarse: np.ndarray, geometry_style: int, texture_style: int) -> Detailed:
+        """The whole shape.
+
+        coarse : (k, k, k) bool -> Detailed with occupancy (8k)^3 and colours
+        """
+        coarse = self._check(coarse, geometry_style, texture_style)
+        state = self.empty()
+        state.coarse = coarse.copy()
+        state.geometry_style, state.texture_style = int(geometry_style), int(texture_style)
+        if not coarse.any():
+            return state
+        lo, hi = bounding_box(coarse)
+        region = self._region(coarse, lo - 1, hi + 1)  # the generator mask reaches one voxel
+        if region is not None:
+            state.box = self._paste(state, coarse, region, geometry_style, texture_style)
+        return state
+
+    def update(self, state: Detailed, coarse: np.ndarray, changed: Box | None = None) -> Detailed:
+        """``state`` after its coarse grid became ``coarse``, recomputing only what can change.
+
+        Modifies ``state``'s arrays in place and returns it with the new coarse grid and the
+        fine box that was rewritten. The edited voxels are found by comparing the grids;
+        ``changed`` (coarse ``(lo, hi)``), when given, is recomputed as well.
+        """
+        coarse = self._check(coarse, state.geometry_style, state.texture_style)
+        diff = coarse != state.coarse
+        boxes = [bounding_box(diff)] if diff.any() else []
+        if changed is not None:
+            boxes.append((np.asarray(changed[0]), np.asarray(changed[1])))
+        state.box = ((0, 0, 0), (0, 0, 0))
+        either = coarse | state.coarse
+        state.coarse = coarse.copy()
+        if not boxes or not either.any():
+            return state
+        lo = np.min([b[0] for b in boxes], axis=0)
+        hi = np.max([b[1] for b in boxes], axis=0)
+        # outputs within the halo of an edit can change, and only inside the mask of either grid
+        # (a symmetric category's lower half mirrors the upper one, so only that is redone)
+        mlo, mhi = bounding_box(dilate(either, 1))
+        region = self._region(coarse, np.maximum(lo - self.halo, mlo),
+                              np.minimum(hi + self.halo, mhi))
+        if region is not None:
+            state.box = self._paste(state, coarse, region, state.geometry_style,
+                                    state.texture_style)
+        return state
+
+
+class EditSession:
+    """Coarse grid in, coloured mesh out, incrementally where it can: the worker's engine.
+
+    A request with the same styles as the last one and a ``changed`` box is an edit: the
+    detailizer updates its previous result and the mesher redoes only the blocks that changed.
+    Anything else (new styles, ``changed`` None, the first request) is a full regeneration.
+    """
+
+    def __init__(self, detailizer: Detailizer) -> None:
+        self.detailizer = detailizer
+        big = detailizer.category.fine
+        self.mesher = BlockMesher((big, big, big), color_factor=detailizer.color_factor)
+        self.state: Detailed | None = None
+        self._extent: Box = ((0, 0, 0), (0, 0, 0))  # fine box holding everything non-zero
+
+    def run(self, request: Request) -> Result:
+        """Detailize and mesh ``request``; timings in milliseconds."""
+        t0 = time.perf_counter()
+        previous = self.state
+        incremental = (previous is not None and request.changed is not None
+                       and (previous.geometry_style, previous.texture_style)
+                       == (request.geometry_style, request.texture_style))
+        if incremental:
+            state = self.detailizer.update(previous, request.coarse, request.changed)
+            box = state.box
+            self._extent = union_box(self._extent, box)
+        else:
+            state = self.detailizer.detailize(request.coarse, request.geometry_style,
+                                              request.texture_style)
+            box = union_box(self._extent, state.box)  # also clears what the last shape left
+            self._extent = state.box
+        self.state = state
+        t1 = time.perf_counter()
+        mesh = self.mesher.update(state.occupancy, state.colors, box)
+        t2 = time.perf_counter()
+        timings = {"network_ms": 1000 * (t1 - t0), "mesh_ms": 1000 * (t2 - t1),
+                   "total_ms": 1000 * (t2 - t0), "incremental": float(incremental)}
+        return Result(request.request_id, mesh, timings)
+
+
+def load_detailizer(category: str, checkpoint: str | Path | None = None,
+                    device: str | None = None) -> Detailizer:
+    """The model in ``checkpoint`` (a file or folder), else the category's bundled one."""
+    from shaddr_core.paths import default_checkpoint_dir
+
+    return Detailizer.from_checkpoint(
+        checkpoint if checkpoint is not None else default_checkpoint_dir(category),
+        category=category, device=device)
+
+
+def detailize_file(source: str | Path, target: str | Path, category: str, geometry_style: int,
+                   texture_style: int, checkpoint: str | Path | None = None,
+                   device: str | None = None) -> dict[str, float]:
+    """``shaddr-core detailize``: a coarse file (.vox, .binvox, .npz) -> a mesh (.glb, .ply,
+    .obj) or the fine result as a style shape (.npz); returns timings in milliseconds."""
+    from tqdm import tqdm
+
+    from shaddr_core.errors import VoxelFileError
+    from shaddr_core.formats import load_coarse
+    from shaddr_core.formats.mesh import MESH_SUFFIXES, export_mesh
+    from shaddr_core.formats.npz import save_style
+    from shaddr_core.shapes import StyleShape
+    from shaddr_core.surface import LEVEL, extract_mesh
+    from shaddr_core.voxels import upsample_nearest
+
+    source, target = Path(source), Path(target)
+    suffix = target.suffix.lower()
+    if suffix not in (*MESH_SUFFIXES, ".npz"):
+        raise VoxelFileError(target, f"unsupported output {suffix or '(none)'}; expected one "
+                                     f"of {', '.join((*MESH_SUFFIXES, '.npz'))}")
+    timings: dict[str, float] = {}
+    with tqdm(total=4, desc="detailize", unit="step", leave=False) as bar:
+        t = time.perf_counter()
+        coarse = load_coarse(source, category).occupancy
+        detailizer = load_detailizer(category, checkpoint, device)
+        bar.update()
+        t1 = time.perf_counter()
+        state = detailizer.detailize(coarse, geometry_style, texture_style)
+        bar.update()
+        t2 = time.perf_counter()
+        if suffix == ".npz":
+            f = detailizer.color_factor
+            colors = state.colors if f == 1 else np.stack(
+                [upsample_nearest(state.colors[..., c], f) for c in range(3)], axis=-1)
+            names = detailizer.style_names
+            meta = {"source": source.name, "category": category,
+                    "geometry_style": int(geometry_style), "texture_style": int(texture_style),
+                    "style_names": names}
+            occupied = state.occupancy > LEVEL
+            if not occupied.any():
+                raise GridError(f"{source}: the detailized shape is empty")
+            bar.update()
+            save_style(target, StyleShape(target.stem, occupied, colors, meta))
+        else:
+            mesh = extract_mesh(state.occupancy, state.colors)
+            bar.update()
+            export_mesh(target, mesh)
+        bar.update()
+        t3 = time.perf_counter()
+    timings.update(load_ms=1000 * (t1 - t), network_ms=1000 * (t2 - t1),
+                   output_ms=1000 * (t3 - t2))
+    return timings

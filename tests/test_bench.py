@@ -1,0 +1,121 @@
+"""``shaddr-core bench`` and ``shaddr-core detailize`` with a small building model."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+import torch
+
+from shaddr_core import bench
+from shaddr_core.categories import get_category
+from shaddr_core.cli import main
+from shaddr_core.formats.mesh import load_mesh
+from shaddr_core.formats.npz import load_style, save_coarse_npz
+from shaddr_core.nets import GeometryGenerator, TextureGenerator
+from shaddr_core.shapes import CoarseShape
+from shaddr_core.train.checkpoint import atomic_save, model_from_checkpoint, new_checkpoint
+from shaddr_core.train.presets import SMOKE
+
+
+@pytest.fixture(scope="module")
+def building_model(tmp_path_factory):
+    """A model file of the smoke preset for buildings, its occupancy ~1 inside the mask."""
+    path = tmp_path_factory.mktemp("model") / "model.pt"
+    torch.manual_seed(0)
+    geometry, texture = GeometryGenerator(SMOKE.geometry), TextureGenerator(SMOKE.texture)
+    with torch.no_grad():
+        geometry.outputs["to_fine"].bias.fill_(1.0)
+    ckpt = new_checkpoint(get_category("building"), SMOKE, ["a", "b"], 1)
+    ckpt["phases"]["geometry"] = {"step": 1, "models": {
+        "geometry_generator": geometry.state_dict(),
+        "geometry_codes": {"table": torch.zeros(2, 8)}}}
+    ckpt["phases"]["texture"] = {"step": 1, "models": {
+        "texture_generator": texture.state_dict(),
+        "texture_codes": {"table": torch.zeros(2, 8)}}}
+    atomic_save(model_from_checkpoint(ckpt), path)
+    return path
+
+
+def _house() -> np.ndarray:
+    grid = np.zeros((32, 32, 32), bool)
+    grid[10:20, 0:8, 12:20] = True
+    return grid
+
+
+def test_brush_stroke_touches_the_shape_from_outside():
+    grid = _house()
+    edited, (lo, hi) = bench.brush_stroke(grid)
+    assert np.subtract(hi, lo).tolist() == [3, 3, 3]
+    assert lo[0] == 20  # against the +x wall
+    added = edited & ~grid
+    assert added.sum() == 27 and not (grid & ~edited).any()
+    assert (np.roll(added, -1, axis=0) & grid).any()  # it touches the wall
+
+
+def test_brush_stroke_carves_when_there_is_no_room():
+    grid = np.zeros((32, 32, 32), bool)
+    grid[:, 0:10, 10:20] = True
+    edited, _ = bench.brush_stroke(grid)
+    assert (grid & ~edited).sum() == 27 and not (edited & ~grid).any()
+
+
+def test_bench_shapes_prefer_templates(tmp_path, monkeypatch):
+    monkeypatch.setattr(bench, "templates_dir", lambda category: tmp_path)
+    shapes = bench.bench_shapes("building", 2)  # no templates: deterministic content shapes
+    assert [n for n, _ in shapes] == ["content-0", "content-1"]
+    again = bench.bench_shapes("building", 2)
+    np.testing.assert_array_equal(shapes[1][1], again[1][1])
+    for name in ("b-house", "a-tower", "c-hall"):
+        save_coarse_npz(tmp_path / f"{name}.npz", CoarseShape(_house()), "building")
+    assert [n for n, _ in bench.bench_shapes("building", 2)] == ["a-tower", "b-house"]
+
+
+def test_bench_json_has_the_figures(building_model, monkeypatch, capsys):
+    monkeypatch.setattr(bench, "bench_shapes",
+                        lambda category, count: [("house", _house())][:count])
+    assert main(["bench", "--category", "building", "--json", "--checkpoint",
+                 str(building_model), "--shapes", "1", "--repeats", "1"]) == 0
+    result = json.loads(capsys.readouterr().out)
+    for key in ("full_ms", "network_ms", "mesh_ms", "edit_ms", "edit_full_ms", "peak_rss_mb"):
+        assert result[key] > 0, key
+    assert result["threads"] == torch.get_num_threads()
+    assert result["network_ms"] <= result["full_ms"]
+    assert result["median_faces"] > 0 and result["shapes"] == ["house"]
+
+
+def test_detailize_command_writes_a_mesh_and_a_style(building_model, tmp_path):
+    source = tmp_path / "house.npz"
+    save_coarse_npz(source, CoarseShape(_house()), "building")
+    out = tmp_path / "house.ply"
+    assert main(["detailize", str(source), "--category", "building", "--style", "1",
+                 "-o", str(out), "--checkpoint", str(building_model)]) == 0
+    mesh = load_mesh(out)
+    assert len(mesh.faces) > 1000
+    lo, hi = mesh.vertices.min(0), mesh.vertices.max(0)
+    assert lo[0] > 8 * 9 - 1 and hi[0] < 8 * 21 + 1  # inside the house's generator mask
+    style_out = tmp_path / "house-detailed.npz"
+    assert main(["detailize", str(source), "--category", "building", "--geometry-style", "0",
+                 "--texture-style", "1", "-o", str(style_out), "--checkpoint",
+                 str(building_model)]) == 0
+    style = load_style(style_out)
+    assert style.occupancy.shape == (256, 256, 256)
+    assert style.meta["texture_style"] == 1 and style.meta["geometry_style"] == 0
+
+
+def test_detailize_command_reports_bad_input_in_one_line(building_model, tmp_path, capsys):
+    missing = tmp_path / "none.pt"
+    source = tmp_path / "house.npz"
+    save_coarse_npz(source, CoarseShape(_house()), "building")
+    assert main(["detailize", str(source), "--category", "building", "-o",
+                 str(tmp_path / "x.glb"), "--checkpoint", str(missing)]) == 1
+    last = capsys.readouterr().err.strip().splitlines()[-1]  # after the progress bar
+    assert last.startswith("shaddr-core detailize: error:")
+    assert last.endswith("none.pt: no such file")
+    assert main(["detailize", str(source), "--category", "building", "--style", "7", "-o",
+                 str(tmp_path / "x.glb"), "--checkpoint", str(building_model)]) == 1
+    assert "geometry style" in capsys.readouterr().err
+    assert main(["detailize", str(source), "--category", "building", "-o",
+                 str(tmp_path / "x.stl"), "--checkpoint", str(building_model)]) == 1
+    assert "x.stl" in capsys.readouterr().err

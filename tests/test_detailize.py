@@ -1,0 +1,221 @@
+"""The detailizer: checkpoint loading, full and incremental passes, the edit session."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import torch
+
+from shaddr_core.categories import Category
+from shaddr_core.detailize import Detailizer, EditSession
+from shaddr_core.errors import CheckpointError, GridError
+from shaddr_core.masks import generator_mask
+from shaddr_core.nets import GeneratorConfig, GeometryGenerator, TextureGenerator
+from shaddr_core.surface import LEVEL, extract_mesh
+from shaddr_core.train.checkpoint import atomic_save, model_from_checkpoint, new_checkpoint
+from shaddr_core.train.presets import SMOKE
+from shaddr_core.voxels import downsample_max
+from shaddr_core.worker import Request
+
+TINY = GeneratorConfig(backbone_channels=(8, 8), dilations=(1, 1),
+                       head_channels=((8, 8), (8, 8), (8, 8)))
+SIDE = 10
+CATEGORY = Category("tiny", coarse=SIDE, n_styles=3)
+MIRRORED = Category("tiny-mirrored", coarse=SIDE, symmetric=True, n_styles=3)
+
+
+def _nets(seed: int = 0, cfg: GeneratorConfig = TINY):
+    """Untrained small generators whose output crosses the iso level inside the mask."""
+    torch.manual_seed(seed)
+    geometry, texture = GeometryGenerator(cfg), TextureGenerator(cfg)
+    with torch.no_grad():
+        geometry.outputs["to_fine"].weight.mul_(6)
+        geometry.outputs["to_fine"].bias.fill_(0.45)
+    codes = torch.randn(3, 8)
+    return geometry, texture, codes, -codes
+
+
+def _detailizer(category: Category = CATEGORY, precision: str = "bf16") -> Detailizer:
+    geometry, texture, gcodes, tcodes = _nets()
+    return Detailizer(category, geometry, texture, gcodes, tcodes, device="cpu",
+                      precision=precision)
+
+
+def _shape() -> np.ndarray:
+    coarse = np.zeros((SIDE,) * 3, bool)
+    coarse[2:8, 0:6, 3:7] = True
+    coarse[4:6, 6:8, 4:6] = True
+    return coarse
+
+
+def _assert_same(a, b, f: int, atol: float) -> None:
+    """Same occupancy, and the same colours wherever a colour is shown (occupied voxels)."""
+    np.testing.assert_allclose(a.occupancy, b.occupancy, atol=atol, rtol=0)
+    shown = downsample_max(b.occupancy > LEVEL, f) if f > 1 else b.occupancy > LEVEL
+    diff = np.abs(a.colors.astype(int) - b.colors.astype(int))[shown]
+    assert diff.max(initial=0) <= 2
+
+
+def test_full_pass_equals_a_dense_pass_over_the_whole_grid():
+    d = _detailizer(precision="fp32")
+    coarse = _shape()
+    state = d.detailize(coarse, 1, 2)
+    # the same networks on the whole grid padded by the halo, no cropping at all
+    geometry, texture, gcodes, tcodes = _nets()
+    h = geometry.halo
+    x = torch.from_numpy(np.pad(coarse, h).astype(np.float32))[None, None]
+    with torch.no_grad():
+        occ = geometry(x, gcodes[1:2])["fine"][0, 0].numpy()
+        rgb = texture(x, gcodes[1:2], tcodes[2:3])["fine"][0].permute(1, 2, 3, 0).numpy()
+    np.testing.assert_allclose(state.occupancy, occ, atol=1e-5, rtol=0)
+    mask = generator_mask(coarse, 8)
+    expected = np.round(np.clip(rgb, 0, 1) * 255)[mask]
+    assert np.abs(state.colors[mask].astype(int) - expected).max() <= 1
+    assert state.occupancy.shape == (8 * SIDE,) * 3 and state.occupancy.dtype == np.float32
+    assert (state.occupancy[~mask] == 0).all()
+    assert 0.05 < (state.occupancy > 0.4).mean() < 0.5  # the shape has a surface
+
+
+@pytest.mark.parametrize("category", [CATEGORY, MIRRORED], ids=["whole", "mirrored"])
+def test_incremental_updates_equal_full_recomputation(category):
+    rng = np.random.default_rng(1)
+    d = _detailizer(category)
+    coarse = _shape()
+    state = d.detailize(coarse, 0, 1)
+    for _ in range(4):
+        coarse = coarse.copy()
+        lo = rng.integers(0, SIDE - 1, 3)
+        size = rng.integers(1, 3, 3)
+        coarse[tuple(slice(a, a + s) for a, s in zip(lo, size, strict=True))] ^= True
+        if not coarse.any():
+            coarse[5, 0, 5] = True
+        state = d.update(state, coarse)
+        full = d.detailize(coarse, 0, 1)
+        _assert_same(state, full, d.color_factor, atol=2e-2)
+        # the update rewrote only the edit's neighbourhood (the halo around it)
+        (flo, fhi) = state.box
+        assert np.all(np.asarray(fhi) - flo <= 8 * (size + 2 * d.halo)) or category.symmetric
+    if category.symmetric:
+        np.testing.assert_array_equal(state.occupancy, state.occupancy[:, :, ::-1])
+
+
+def test_incremental_update_in_float32_is_exact_to_rounding():
+    d = _detailizer(precision="fp32")
+    coarse = _shape()
+    state = d.detailize(coarse, 2, 0)
+    coarse = coarse.copy()
+    coarse[7, 5:8, 3:6] = True
+    state = d.update(state, coarse)
+    _assert_same(state, d.detailize(coarse, 2, 0), 1, atol=1e-5)
+
+
+def test_an_unchanged_grid_costs_nothing():
+    d = _detailizer()
+    state = d.detailize(_shape(), 0, 0)
+    before = state.occupancy.copy()
+    state = d.update(state, _shape())
+    assert state.box == ((0, 0, 0), (0, 0, 0))
+    np.testing.assert_array_equal(state.occupancy, before)
+
+
+def test_bad_grids_and_styles_are_grid_errors():
+    d = _detailizer()
+    with pytest.raises(GridError):
+        d.detailize(np.zeros((SIDE + 1,) * 3, bool), 0, 0)
+    with pytest.raises(GridError):
+        d.detailize(_shape().astype(np.uint8), 0, 0)
+    with pytest.raises(GridError, match="texture style"):
+        d.detailize(_shape(), 0, 3)
+
+
+def test_empty_grid_gives_an_empty_result():
+    state = _detailizer().detailize(np.zeros((SIDE,) * 3, bool), 0, 0)
+    assert not state.occupancy.any()
+
+
+def _write_model(path, category: Category, n_styles: int = 3, texture: bool = True):
+    preset = SMOKE
+    geometry, tex = GeometryGenerator(preset.geometry), TextureGenerator(preset.texture)
+    ckpt = new_checkpoint(category, preset, [f"style{i}" for i in range(n_styles)], 1)
+    models = {"geometry_generator": geometry.state_dict(),
+              "geometry_codes": {"table": torch.randn(3, 8)}}
+    ckpt["phases"]["geometry"] = {"step": 5, "models": models}
+    if texture:
+        ckpt["phases"]["texture"] = {"step": 3, "models": {
+            "texture_generator": tex.state_dict(), "texture_codes": {"table": torch.randn(3, 8)}}}
+    atomic_save(model_from_checkpoint(ckpt), path)
+    return geometry
+
+
+def test_from_checkpoint_loads_a_model_file(tmp_path):
+    geometry = _write_model(tmp_path / "model.pt", CATEGORY)
+    d = Detailizer.from_checkpoint(tmp_path, category="tiny", device="cpu")
+    assert d.style_names == ["style0", "style1", "style2"] and d.color_factor == 1
+    for a, b in zip(d.geometry.parameters(), geometry.parameters(), strict=True):
+        torch.testing.assert_close(a, b)
+    assert d.detailize(_shape(), 2, 1).occupancy.shape == (8 * SIDE,) * 3
+
+
+def test_a_geometry_only_model_gives_grey_colours(tmp_path):
+    _write_model(tmp_path / "model.pt", CATEGORY, texture=False)
+    d = Detailizer.from_checkpoint(tmp_path / "model.pt", device="cpu")
+    state = d.detailize(_shape(), 0, 0)
+    assert d.color_factor == 8 and state.colors.shape == (SIDE, SIDE, SIDE, 3)
+    assert (state.colors[_shape()] == 178).all()
+
+
+def test_from_checkpoint_errors_name_the_file(tmp_path):
+    with pytest.raises(CheckpointError, match="no such file") as err:
+        Detailizer.from_checkpoint(tmp_path / "missing.pt")
+    assert "missing.pt" in str(err.value)
+    _write_model(tmp_path / "model.pt", CATEGORY)
+    with pytest.raises(CheckpointError, match="not 'building'"):
+        Detailizer.from_checkpoint(tmp_path / "model.pt", category="building")
+    _write_model(tmp_path / "odd.pt", CATEGORY, n_styles=4)  # 3 codes for 4 style names
+    with pytest.raises(CheckpointError, match=r"odd\.pt.*\(4, 8\)"):
+        Detailizer.from_checkpoint(tmp_path / "odd.pt")
+    (tmp_path / "junk.pt").write_bytes(b"not a checkpoint")
+    with pytest.raises(CheckpointError, match="junk.pt"):
+        Detailizer.from_checkpoint(tmp_path / "junk.pt")
+    building = Category("building", coarse=16)  # a building model with the wrong grid
+    _write_model(tmp_path / "small.pt", building)
+    with pytest.raises(CheckpointError, match="does not match"):
+        Detailizer.from_checkpoint(tmp_path / "small.pt")
+
+
+def test_edit_session_meshes_incrementally_and_matches_a_fresh_session():
+    d = _detailizer()
+    session = EditSession(d)
+    coarse = _shape()
+    first = session.run(Request(coarse, 1, 1, None, request_id=0))
+    assert first.timings["incremental"] == 0 and len(first.mesh.faces) > 0
+    for i, (x, y, z) in enumerate([(8, 2, 4), (1, 3, 5), (5, 6, 3)]):
+        coarse = coarse.copy()
+        coarse[x:x + 1, y:y + 2, z:z + 1] ^= True
+        result = session.run(Request(coarse, 1, 1, ((x, y, z), (x + 1, y + 2, z + 1)), i + 1))
+        assert result.timings["incremental"] == 1
+    # the stitched mesh is the mesh of the state...
+    state = session.state
+    reference = extract_mesh(state.occupancy, state.colors)
+    assert len(result.mesh.faces) == len(reference.faces)
+    np.testing.assert_array_equal(np.sort(result.mesh.vertices, axis=0),
+                                  np.sort(reference.vertices, axis=0))
+    # ...and the state is what a fresh session computes for the final grid
+    fresh = EditSession(_detailizer()).run(Request(coarse, 1, 1, None, 9))
+    _assert_same(state, _detailizer().detailize(coarse, 1, 1), 1, atol=2e-2)
+    assert abs(len(fresh.mesh.faces) - len(result.mesh.faces)) <= 0.01 * len(fresh.mesh.faces)
+
+
+def test_new_styles_regenerate_everything_and_clear_the_old_shape():
+    session = EditSession(_detailizer())
+    big = np.ones((SIDE,) * 3, bool)
+    session.run(Request(big, 0, 0, None, 0))
+    small = np.zeros((SIDE,) * 3, bool)
+    small[3:7, 0:4, 3:7] = True
+    result = session.run(Request(small, 1, 1, ((0, 0, 0), (SIDE, SIDE, SIDE)), 1))
+    assert result.timings["incremental"] == 0  # another style: a full pass
+    # nothing is left of the big shape: all vertices lie in the small one's mask
+    assert len(result.mesh.faces) > 0
+    xz = result.mesh.vertices[:, [0, 2]]
+    assert xz.min() > 8 * 2 - 1 and xz.max() < 8 * 8 + 1
+    assert result.mesh.vertices[:, 1].max() < 8 * 5 + 1

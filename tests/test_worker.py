@@ -1,0 +1,204 @@
+"""The inference worker, headless (tests/test_worker.py).
+
+The threading tests drive a small stand-in engine that sleeps, records and raises; one test
+runs the real engine (an untrained small model) end to end.
+"""
+
+from __future__ import annotations
+
+import threading
+import time
+
+import numpy as np
+import pytest
+
+from shaddr_core.errors import GridError
+from shaddr_core.shapes import Mesh
+from shaddr_core.worker import InferenceWorker, Request, Result, WorkerError, merge
+
+
+class RecordingEngine:
+    """Sleeps ``delay`` per request, records what it saw, raises for a negative style."""
+
+    def __init__(self, delay: float = 0.0) -> None:
+        self.delay = delay
+        self.seen: list[Request] = []
+        self.started = threading.Event()
+        self.thread: threading.Thread | None = None
+
+    def run(self, request: Request) -> Result:
+        self.thread = threading.current_thread()
+        self.started.set()
+        time.sleep(self.delay)
+        if request.geometry_style < 0:
+            raise ValueError(f"no style {request.geometry_style}")
+        self.seen.append(request)
+        n = int(request.coarse.sum())
+        mesh = Mesh(np.zeros((n, 3), np.float32), np.zeros((0, 3), np.int32),
+                    np.zeros((n, 3), np.uint8))
+        return Result(request.request_id, mesh, {"total_ms": 1000 * self.delay})
+
+
+def _grid(n: int) -> np.ndarray:
+    g = np.zeros((8, 8, 8), bool)
+    g.flat[:n] = True
+    return g
+
+
+def _collect(worker: InferenceWorker, count: int, timeout: float = 10.0) -> list:
+    out: list = []
+    end = time.monotonic() + timeout
+    while len(out) < count and time.monotonic() < end:
+        out += worker.poll()
+        time.sleep(0.002)
+    return out
+
+
+def _wait_idle(worker: InferenceWorker, timeout: float = 10.0) -> None:
+    end = time.monotonic() + timeout
+    while not worker.idle and time.monotonic() < end:
+        time.sleep(0.002)
+    assert worker.idle
+
+
+def test_results_come_back_in_order_from_the_worker_thread():
+    engine = RecordingEngine()
+    worker = InferenceWorker(lambda: engine)
+    try:
+        for i in range(5):
+            worker.submit(Request(_grid(i + 1), 0, 0, None, request_id=i))
+            _wait_idle(worker)
+        results = _collect(worker, 5)
+        assert [r.request_id for r in results] == list(range(5))
+        assert all(isinstance(r, Result) for r in results)
+        assert [len(r.mesh.vertices) for r in results] == [1, 2, 3, 4, 5]
+        assert "wait_ms" in results[0].timings and results[0].timings["wait_ms"] >= 0
+        assert engine.thread is not threading.current_thread()
+    finally:
+        assert worker.shutdown()
+
+
+def test_submit_never_blocks_and_the_latest_of_a_burst_wins():
+    engine = RecordingEngine(delay=0.05)
+    worker = InferenceWorker(lambda: engine)
+    try:
+        start = time.perf_counter()
+        for i in range(100):
+            worker.submit(Request(_grid(i % 50), i % 8, i % 8, ((i % 8, 0, 0), (i % 8 + 1, 1, 1)),
+                                  request_id=i))
+        assert time.perf_counter() - start < 0.5  # 100 submits while the engine works
+        _wait_idle(worker)
+        results = _collect(worker, len(engine.seen))
+        ids = [r.request_id for r in results]
+        assert ids[-1] == 99  # the newest request was computed
+        assert ids == sorted(ids) and len(ids) <= 3  # stale requests were dropped, not queued
+        assert worker.dropped == 100 - len(ids)
+        # the dropped requests' edits reached the engine as one united box
+        assert engine.seen[-1].changed == ((0, 0, 0), (8, 1, 1))
+    finally:
+        assert worker.shutdown()
+
+
+def test_a_full_regeneration_in_a_dropped_request_is_not_lost():
+    a = Request(_grid(3), 1, 1, None, request_id=1)
+    b = Request(_grid(4), 2, 3, ((1, 1, 1), (2, 2, 2)), request_id=2)
+    merged = merge(a, b)
+    assert merged.changed is None and merged.request_id == 2
+    assert (merged.geometry_style, merged.texture_style) == (2, 3)
+    np.testing.assert_array_equal(merged.coarse, b.coarse)
+
+
+def test_an_error_does_not_kill_the_worker():
+    engine = RecordingEngine()
+    worker = InferenceWorker(lambda: engine)
+    try:
+        worker.submit(Request(_grid(2), -1, 0, request_id=7))
+        _wait_idle(worker)
+        worker.submit(Request(_grid(2), 1, 0, request_id=8))
+        _wait_idle(worker)
+        first, second = _collect(worker, 2)
+        assert isinstance(first, WorkerError) and first.request_id == 7
+        assert "no style -1" in first.message and "\n" not in first.message
+        assert isinstance(second, Result) and second.request_id == 8
+    finally:
+        assert worker.shutdown()
+
+
+def test_a_failed_model_load_is_reported_for_every_request():
+    def factory():
+        raise FileNotFoundError("checkpoints/building/model.pt")
+
+    worker = InferenceWorker(factory)
+    try:
+        worker.submit(Request(_grid(1), 0, 0, request_id=3))
+        _wait_idle(worker)
+        errors = _collect(worker, 2)
+        assert [e.request_id for e in errors] == [-1, 3]
+        assert all(isinstance(e, WorkerError) and "model.pt" in e.message for e in errors)
+    finally:
+        assert worker.shutdown()
+
+
+def test_shutdown_with_work_in_flight():
+    engine = RecordingEngine(delay=0.3)
+    worker = InferenceWorker(lambda: engine)
+    worker.submit(Request(_grid(1), 0, 0, request_id=1))
+    assert engine.started.wait(5)
+    worker.submit(Request(_grid(2), 0, 0, request_id=2))  # waiting behind the one in flight
+    start = time.perf_counter()
+    assert worker.shutdown(timeout=5)
+    assert time.perf_counter() - start < 2
+    assert [r.request_id for r in engine.seen] == [1]  # the waiting request was dropped
+    with pytest.raises(RuntimeError):
+        worker.submit(Request(_grid(1), 0, 0, request_id=3))
+
+
+def test_request_copies_and_checks_its_grid():
+    grid = _grid(5)
+    request = Request(grid, 0, 0)
+    grid[:] = False
+    assert request.coarse.sum() == 5
+    with pytest.raises(GridError):
+        Request(np.zeros((4, 4, 4), np.uint8), 0, 0)
+
+
+def test_the_real_engine_behind_the_worker():
+    import torch
+
+    from shaddr_core.categories import Category
+    from shaddr_core.detailize import Detailizer, EditSession
+    from shaddr_core.nets import GeneratorConfig, GeometryGenerator, TextureGenerator
+
+    def factory() -> EditSession:  # runs in the worker thread: the models live there
+        torch.manual_seed(0)
+        cfg = GeneratorConfig(backbone_channels=(8,), dilations=(1,),
+                              head_channels=((8, 8), (8, 8), (8, 8)))
+        geometry = GeometryGenerator(cfg)
+        with torch.no_grad():
+            geometry.outputs["to_fine"].bias.fill_(1.0)  # occupancy ~1 inside the mask
+        codes = torch.zeros(2, 8)
+        return EditSession(Detailizer(Category("tiny", coarse=8), geometry,
+                                      TextureGenerator(cfg), codes, codes, device="cpu"))
+
+    worker = InferenceWorker(factory)
+    try:
+        grid = np.zeros((8, 8, 8), bool)
+        grid[2:6, 0:4, 2:6] = True
+        worker.submit(Request(grid, 0, 0, None, request_id=1))
+        _wait_idle(worker, timeout=60)
+        for i in range(5):  # a quick brush drag: most of it is dropped, the last one wins
+            grid = grid.copy()
+            grid[6, i % 4, 3] = True
+            worker.submit(Request(grid, 0, 0, ((6, i % 4, 3), (7, i % 4 + 1, 4)), 2 + i))
+        _wait_idle(worker, timeout=60)
+        worker.submit(Request(grid, 5, 0, request_id=9))  # no such style: an error message
+        _wait_idle(worker, timeout=60)
+        results = _collect(worker, 3, timeout=60)
+        first, last, error = results[0], results[-2], results[-1]
+        assert first.request_id == 1 and first.timings["incremental"] == 0
+        assert last.request_id == 6 and last.timings["incremental"] == 1
+        assert len(last.mesh.faces) > len(first.mesh.faces) > 0  # the stroke added surface
+        assert isinstance(error, WorkerError) and error.request_id == 9
+        assert "geometry style" in error.message
+    finally:
+        assert worker.shutdown()
