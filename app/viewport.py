@@ -256,20 +256,24 @@ class Viewport:
         self.ctx.clear(*BACKGROUND, 1.0, depth=1.0, viewport=(x, fb_y, w, h))
         return w / max(h, 1)
 
-    def draw_coarse(self, rect: Rect, window_height: int, camera: OrbitCamera,
-                    brush_mode: str, scale: float = 1.0) -> None:
-        """The coarse pane: ground, grid lines, shaded voxels, the brush highlight."""
-        aspect = self._begin(rect, window_height, scale)
-        mvp = gl_bytes(camera.projection_matrix(aspect) @ camera.view_matrix())
-        ctx = self.ctx
-        ctx.enable(moderngl.DEPTH_TEST)
-        ctx.disable(moderngl.CULL_FACE)
+    def _draw_ground(self, mvp: bytes) -> None:
+        """Depth-tested, unculled drawing with the ground plane first (both panes)."""
+        self.ctx.enable(moderngl.DEPTH_TEST)
+        self.ctx.disable(moderngl.CULL_FACE)
         self.voxel_prog["mvp"].write(mvp)
         self.voxel_prog["light"].value = _LIGHT
         self.voxel_prog["alpha"].value = 1.0
         self.voxel_prog["edge_strength"].value = 0.0
         self.voxel_prog["color"].value = GROUND_COLOR
         self.ground.render()
+
+    def draw_coarse(self, rect: Rect, window_height: int, camera: OrbitCamera,
+                    brush_mode: str, scale: float = 1.0) -> None:
+        """The coarse pane: ground, grid lines, shaded voxels, the brush highlight."""
+        aspect = self._begin(rect, window_height, scale)
+        mvp = gl_bytes(camera.projection_matrix(aspect) @ camera.view_matrix())
+        ctx = self.ctx
+        self._draw_ground(mvp)
         self.line_prog["mvp"].write(mvp)
         self.line_prog["color"].value = (*GRID_COLOR, 1.0)
         self.grid_lines.render(moderngl.LINES)
@@ -320,15 +324,7 @@ class Viewport:
         self.ctx.viewport = (0, 0, w, h)
         target.clear(*BACKGROUND, 1.0, depth=1.0)
         mvp = gl_bytes(camera.projection_matrix(w / h) @ camera.view_matrix())
-        ctx = self.ctx
-        ctx.enable(moderngl.DEPTH_TEST)
-        ctx.disable(moderngl.CULL_FACE)
-        self.voxel_prog["mvp"].write(mvp)
-        self.voxel_prog["light"].value = _LIGHT
-        self.voxel_prog["alpha"].value = 1.0
-        self.voxel_prog["edge_strength"].value = 0.0
-        self.voxel_prog["color"].value = GROUND_COLOR
-        self.ground.render()
+        self._draw_ground(mvp)
         self.detail_prog["mvp"].write(mvp)
         self.detail_prog["scale"].value = 1.0 / self.upsample
         self.detail_prog["light"].value = _LIGHT

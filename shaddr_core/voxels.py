@@ -226,12 +226,13 @@ def fill_nearest_colors(surface: np.ndarray, colors: np.ndarray) -> np.ndarray:
     if not surface.any():
         raise GridError("fill_nearest_colors: expected at least one surface voxel, got none")
     lo, hi = bounding_box(surface)
-    box = tuple(slice(a, b) for a, b in zip(lo, hi))
+    box = tuple(slice(a, b) for a, b in zip(lo, hi, strict=True))
     # (3, x, y, z) int32: index of the nearest True voxel of `surface` inside the box
     nearest = ndimage.distance_transform_edt(
         ~surface[box], return_distances=False, return_indices=True
     )
     filled = colors[box][nearest[0], nearest[1], nearest[2]]
     # Outside the box: clamp each axis to the box.
-    index = [np.clip(np.arange(n) - a, 0, b - a - 1) for n, a, b in zip(surface.shape, lo, hi)]
+    index = [np.clip(np.arange(n) - a, 0, b - a - 1)
+             for n, a, b in zip(surface.shape, lo, hi, strict=True)]
     return filled[np.ix_(*index)]

@@ -112,24 +112,6 @@ class GeometryPhase(Phase):
         losses["recon_half"] = sum(r[1] for r in recon) / n
         return losses
 
-    # ----- state ---------------------------------------------------------------------------
-
-    def models_state(self) -> dict:
-        """What inference needs (goes into the model file too)."""
-        return {"geometry_generator": self.generator.state_dict(),
-                "geometry_codes": self.codes.state_dict()}
-
-    def training_state(self) -> dict:
-        return {"discriminators": self.dis.state_dict(), "opt_g": self.opt_g.state_dict(),
-                "opt_d": self.opt_d.state_dict()}
-
-    def load(self, models: dict, training: dict) -> None:
-        self.generator.load_state_dict(models["geometry_generator"])
-        self.codes.load_state_dict(models["geometry_codes"])
-        self.dis.load_state_dict(training["discriminators"])
-        self.opt_g.load_state_dict(training["opt_g"])
-        self.opt_d.load_state_dict(training["opt_d"])
-
     def preview_generate(self, coarse: torch.Tensor, style: int) -> tuple[torch.Tensor, None]:
         """Fine occupancy of a whole padded coarse grid in one style (no colours yet)."""
         with torch.no_grad(), self.autocast():

@@ -69,3 +69,21 @@ class Phase:
         opt.zero_grad(set_to_none=True)
         loss.backward()
         opt.step()
+
+    # ----- state (a subclass sets generator, codes, dis, opt_g, opt_d) ---------------------
+
+    def models_state(self) -> dict:
+        """What inference needs (goes into the model file too)."""
+        return {f"{self.name}_generator": self.generator.state_dict(),
+                f"{self.name}_codes": self.codes.state_dict()}
+
+    def training_state(self) -> dict:
+        return {"discriminators": self.dis.state_dict(), "opt_g": self.opt_g.state_dict(),
+                "opt_d": self.opt_d.state_dict()}
+
+    def load(self, models: dict, training: dict) -> None:
+        self.generator.load_state_dict(models[f"{self.name}_generator"])
+        self.codes.load_state_dict(models[f"{self.name}_codes"])
+        self.dis.load_state_dict(training["discriminators"])
+        self.opt_g.load_state_dict(training["opt_g"])
+        self.opt_d.load_state_dict(training["opt_d"])

@@ -157,23 +157,6 @@ class TexturePhase(Phase):
                               for _ in range(n)) / n
         return losses
 
-    # ----- state ---------------------------------------------------------------------------
-
-    def models_state(self) -> dict:
-        return {"texture_generator": self.generator.state_dict(),
-                "texture_codes": self.codes.state_dict()}
-
-    def training_state(self) -> dict:
-        return {"discriminators": self.dis.state_dict(), "opt_g": self.opt_g.state_dict(),
-                "opt_d": self.opt_d.state_dict()}
-
-    def load(self, models: dict, training: dict) -> None:
-        self.generator.load_state_dict(models["texture_generator"])
-        self.codes.load_state_dict(models["texture_codes"])
-        self.dis.load_state_dict(training["discriminators"])
-        self.opt_g.load_state_dict(training["opt_g"])
-        self.opt_d.load_state_dict(training["opt_d"])
-
     def preview_generate(self, coarse: torch.Tensor, style: int
                          ) -> tuple[torch.Tensor, torch.Tensor]:
         """Fine occupancy and colours of a whole padded coarse grid in one style."""
