@@ -13,10 +13,10 @@ from torch import nn
 
 from shaddr_core.categories import Category
 from shaddr_core.losses import discriminator_loss, generator_gan_loss, reconstruction_loss
-from shaddr_core.nets import GeometryGenerator, StyleCodes, geometry_discriminator
+from shaddr_core.nets import GeometryGenerator, geometry_discriminator
 from shaddr_core.train import ddp
 from shaddr_core.train.data import Crop, CropSampler
-from shaddr_core.train.phase import GeneratorWithCodes, Phase, frozen
+from shaddr_core.train.phase import Phase, frozen
 from shaddr_core.train.presets import TrainPreset
 
 
@@ -40,14 +40,8 @@ class GeometryPhase(Phase):
                  d: ddp.Dist) -> None:
         super().__init__(preset, d)
         self.category = category
-        self.generator = GeometryGenerator(preset.geometry)
-        self.codes = StyleCodes(n_styles)
-        self.model = self.prepare(GeneratorWithCodes(self.generator, self.codes))
-        self.dis = self.prepare(GeometryDiscriminators(preset, n_styles))
-        self.opt_g = self.adam(self.model)
-        self.opt_d = self.adam(self.dis)
-        self.model_ddp = ddp.wrap(self.model, d)
-        self.dis_ddp = ddp.wrap(self.dis, d)
+        self.build(GeometryGenerator(preset.geometry), n_styles,
+                   self.prepare(GeometryDiscriminators(preset, n_styles)))
 
     @property
     def halo(self) -> int:

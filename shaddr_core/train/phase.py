@@ -8,6 +8,8 @@ from collections.abc import Iterator
 import torch
 from torch import nn
 
+from shaddr_core.nets import StyleCodes
+from shaddr_core.train import ddp
 from shaddr_core.train.ddp import Dist
 from shaddr_core.train.presets import TrainPreset
 
@@ -63,6 +65,18 @@ class Phase:
 
     def adam(self, module: nn.Module) -> torch.optim.Adam:
         return torch.optim.Adam(module.parameters(), lr=self.preset.lr, betas=self.preset.betas)
+
+    def build(self, generator: nn.Module, n_styles: int, dis: nn.Module) -> None:
+        """The generator with its style codes, the (prepared) discriminators, their optimizers
+        and DDP wrappers: what both phases train."""
+        self.generator = generator
+        self.codes = StyleCodes(n_styles)
+        self.model = self.prepare(GeneratorWithCodes(generator, self.codes))
+        self.dis = dis
+        self.opt_g = self.adam(self.model)
+        self.opt_d = self.adam(self.dis)
+        self.model_ddp = ddp.wrap(self.model, self.dist)
+        self.dis_ddp = ddp.wrap(self.dis, self.dist)
 
     @staticmethod
     def update(opt: torch.optim.Optimizer, loss: torch.Tensor) -> None:

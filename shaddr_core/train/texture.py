@@ -20,7 +20,7 @@ from shaddr_core.nets.discriminators import output_size, texture_discriminator
 from shaddr_core.render import render, views_for
 from shaddr_core.train import ddp
 from shaddr_core.train.data import MASK_MARGIN, Crop, CropSampler
-from shaddr_core.train.phase import GeneratorWithCodes, Phase, frozen
+from shaddr_core.train.phase import Phase, frozen
 from shaddr_core.train.presets import TrainPreset
 
 
@@ -74,14 +74,8 @@ class TexturePhase(Phase):
             net.eval().requires_grad_(False)
         self.geometry = self.prepare(self.geometry)
         self.geometry_codes.to(self.device)
-        self.generator = TextureGenerator(preset.texture)
-        self.codes = StyleCodes(n_styles)
-        self.model = self.prepare(GeneratorWithCodes(self.generator, self.codes))
-        self.dis = self.prepare(ViewDiscriminators(preset, n_styles, self.views), dims=2)
-        self.opt_g = self.adam(self.model)
-        self.opt_d = self.adam(self.dis)
-        self.model_ddp = ddp.wrap(self.model, d)
-        self.dis_ddp = ddp.wrap(self.dis, d)
+        self.build(TextureGenerator(preset.texture), n_styles,
+                   self.prepare(ViewDiscriminators(preset, n_styles, self.views), dims=2))
 
     @property
     def halo(self) -> int:
