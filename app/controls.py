@@ -2,8 +2,10 @@
 
 The window queues raw glfw events; :func:`handle` applies them once per frame, after checking
 that imgui does not want them. A left press on the grid or the ground starts an add stroke, a
-right press on a voxel a remove stroke; anywhere else the drag moves the camera (left orbits,
-right pans, middle zooms).
+right press on a voxel a remove stroke; in paint mode (P) a left press on a voxel starts a
+paint stroke (the brush's style onto existing voxels) and a right press on one takes its
+style for the brush. Anywhere else the drag moves the camera (left orbits, right pans,
+middle zooms).
 """
 
 from __future__ import annotations
@@ -34,12 +36,13 @@ STYLE_KEYS = {**{glfw.KEY_1 + i: i for i in range(9)}, **{glfw.KEY_KP_1 + i: i f
 KEY_MAP = (
     ("Left-click / drag on the grid", "add voxels (a stroke)"),
     ("Right-click / drag on a voxel", "remove voxels"),
+    ("P", "paint mode: left paints the style, right picks it"),
     ("Left-drag on empty space", "orbit"),
     ("Right-drag on empty space", "pan"),
     ("Middle-drag, wheel", "zoom"),
     ("Home or F", "reset the view"),
     ("Q / W / E / R", "brush 1 / 3 / 5 / 7"),
-    ("1-8, numpad 1-8", "style"),
+    ("1-8, numpad 1-8", "style (in paint mode: the brush's)"),
     ("Space", "editing / viewing"),
     ("Ctrl+Z", "undo"),
     ("Ctrl+Shift+Z, Ctrl+Y", "redo"),
@@ -99,6 +102,12 @@ def _press(state: AppState, ptr: Pointer, lay: Layout, button: int) -> None:
     if action is None:
         return
     mode = {glfw.MOUSE_BUTTON_LEFT: "add", glfw.MOUSE_BUTTON_RIGHT: "remove"}.get(button)
+    if state.painting and mode is not None:
+        if hit is not None and not hit.ground and mode == "remove":  # the eyedropper
+            st.pick_style(state, int(state.editor.labels[hit.voxel]))
+            ptr.drag = Drag(button, "pick", pane, ptr.x, ptr.y)
+            return
+        mode = "paint"
     if hit is not None and mode is not None and (mode == "add" or not hit.ground):
         state.editor.begin_stroke(mode)
         _paint(state, state.editor.dab(hit))
@@ -160,8 +169,9 @@ def key(state: AppState, ptr: Pointer, keycode: int, mods: int) -> str | None:
         state.editor.brush = BRUSH_KEYS[keycode]
         log.info("brush %d", state.editor.brush)
     elif keycode in STYLE_KEYS and STYLE_KEYS[keycode] < len(state.style_names):
-        i = STYLE_KEYS[keycode]
-        st.set_styles(state, i, i)
+        st.pick_style(state, STYLE_KEYS[keycode])
+    elif keycode == glfw.KEY_P:
+        st.set_painting(state, not state.painting)
     elif keycode in (glfw.KEY_HOME, glfw.KEY_F):
         state.camera.reset()
     return None
@@ -212,8 +222,11 @@ def handle(state: AppState, ptr: Pointer, lay: Layout, events: list[tuple],
     return asks
 
 
-def brush_mode(ptr: Pointer) -> str:
-    """Which highlight to show: remove while a right-button stroke is on, else add."""
+def brush_mode(state: AppState, ptr: Pointer) -> str:
+    """Which highlight to show: paint in paint mode, remove while a right-button stroke is
+    on, else add."""
+    if state.painting:
+        return "paint"
     if ptr.drag is not None and ptr.drag.button == glfw.MOUSE_BUTTON_RIGHT:
         return "remove"
     return "add"

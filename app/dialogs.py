@@ -10,13 +10,13 @@ import logging
 from dataclasses import dataclass, field
 from pathlib import Path
 
-import numpy as np
 from imgui_bundle import imgui
 
 from app import state as st
 from app.state import AppState
 from shaddr_core.formats import COARSE_SUFFIXES
 from shaddr_core.formats.mesh import MESH_SUFFIXES
+from shaddr_core.shapes import CoarseShape
 
 log = logging.getLogger(__name__)
 
@@ -77,7 +77,7 @@ class Dialogs:
     """Which modal is up. One at a time; messages queue in ``AppState.messages``."""
 
     file: FileDialog | None = None
-    restore: np.ndarray | None = None
+    restore: CoarseShape | None = None
     """The autosaved grid on offer at start-up."""
     unsaved: bool = False
     quit_after_save: bool = False
@@ -196,7 +196,7 @@ def _restore_gui(state: AppState, dialogs: Dialogs) -> None:
     if not _modal(_RESTORE, dialogs):
         return
     imgui.text("The last session left a sculpt that was never saved:")
-    imgui.text(f"{int(dialogs.restore.sum())} voxels, in {state.autosave_path}")
+    imgui.text(f"{int(dialogs.restore.occupancy.sum())} voxels, in {state.autosave_path}")
     if imgui.button("Restore") or _enter():
         st.restore_autosave(state, dialogs.restore)
         dialogs.restore = None

@@ -1,6 +1,8 @@
-"""Editing the coarse grid: cube brushes, strokes, mirror symmetry, undo and redo.
+"""Editing the coarse grid: cube brushes, strokes, style painting, mirror symmetry, undo and redo.
 
-No window here: the editor takes picks (:class:`app.picking.Hit`) and returns the box each
+The grid has a style label per voxel (local style control): adding voxels gives them the
+brush's style, and a paint stroke sets the style of existing voxels without adding or removing
+any. No window here: the editor takes picks (:class:`app.picking.Hit`) and returns the box each
 change touched, which is what the inference worker needs to update only that part.
 A box is ``(lo, hi)``, two integer triples, ``lo`` inclusive and ``hi`` exclusive.
 """
@@ -16,6 +18,8 @@ from shaddr_core.errors import GridError
 
 BRUSH_SIZES = (1, 3, 5, 7)
 MAX_UNDO = 200
+MODES = ("add", "remove", "paint")
+"""Stroke modes: add voxels, remove voxels, paint the style of existing voxels."""
 
 Box = tuple[tuple[int, int, int], tuple[int, int, int]]
 
@@ -24,15 +28,15 @@ def brush_box(hit: Hit, size: int, mode: str, k: int) -> Box | None:
     """The cube a brush of side ``size`` covers for a pick, clipped to the ``k^3`` grid.
 
     Adding puts the cube on the hit face's side, starting in the empty cell beside the face;
-    removing digs the cube into the surface, starting with the hit voxel. Across the normal
-    the cube is centred on the hit. None when nothing is left inside the grid (or removing
-    from the ground).
+    removing and painting dig the cube into the surface, starting with the hit voxel. Across
+    the normal the cube is centred on the hit. None when nothing is left inside the grid (or
+    removing or painting the ground).
     """
     if size not in BRUSH_SIZES:
         raise ValueError(f"brush size must be one of {BRUSH_SIZES}, got {size}")
-    if mode not in ("add", "remove"):
-        raise ValueError(f"mode must be 'add' or 'remove', got {mode!r}")
-    if mode == "remove" and hit.ground:
+    if mode not in MODES:
+        raise ValueError(f"mode must be one of {MODES}, got {mode!r}")
+    if mode != "add" and hit.ground:
         return None
     axis = next(a for a in range(3) if hit.normal[a] != 0)
     sign = hit.normal[axis]
@@ -85,7 +89,11 @@ def mirror_boxes(box: Box, mirror: tuple[bool, bool, bool], k: int) -> list[Box]
 
 def changed_box(before: np.ndarray, after: np.ndarray) -> Box | None:
     """Bounding box of the voxels that differ between two grids of one shape."""
-    diff = before != after
+    return bounding_box_of(before != after)
+
+
+def bounding_box_of(diff: np.ndarray) -> Box | None:
+    """Bounding box of the True voxels of a bool grid (None if there are none)."""
     if not diff.any():
         return None
     lo, hi = [], []
@@ -103,37 +111,47 @@ def _slices(box: Box) -> tuple[slice, slice, slice]:
 
 @dataclass
 class Edit:
-    """One undo step: the box it touched and the voxels there before and after."""
+    """One undo step: the box it touched and the voxels and labels there before and after."""
 
     box: Box
     before: np.ndarray
     after: np.ndarray
+    labels_before: np.ndarray
+    labels_after: np.ndarray
 
 
 @dataclass
 class Editor:
-    """The coarse grid under edit, with its brush, symmetry and history.
+    """The coarse grid under edit, with its style labels, brush, symmetry and history.
 
     grid : (k, k, k) bool, [x, y, z] with y up
+    labels : (k, k, k) uint8 style per voxel (meaningful where ``grid`` is set); default all
+        ``style``
+    style : the brush's style: what added and painted voxels get
     mirror : per axis, whether every edit is mirrored across that axis's mid-plane
     """
 
     grid: np.ndarray
+    labels: np.ndarray | None = None
     brush: int = 1
+    style: int = 0
     mirror: tuple[bool, bool, bool] = (False, False, False)
     undo_stack: list[Edit] = field(default_factory=list)
     redo_stack: list[Edit] = field(default_factory=list)
     stroke_mode: str | None = None
-    """'add' or 'remove' while a stroke is in progress, else None."""
+    """'add', 'remove' or 'paint' while a stroke is in progress, else None."""
     _stroke_base: np.ndarray | None = field(default=None, repr=False)
-    _saved: np.ndarray | None = field(default=None, repr=False)
+    _stroke_labels: np.ndarray | None = field(default=None, repr=False)
+    _saved: tuple[np.ndarray, np.ndarray] | None = field(default=None, repr=False)
 
     def __post_init__(self) -> None:
         grid = np.asarray(self.grid)
         if grid.ndim != 3 or len(set(grid.shape)) != 1 or grid.dtype != np.bool_:
             raise GridError(f"expected a cubic bool grid, got {grid.dtype} {grid.shape}")
         self.grid = grid.copy()
-        self._saved = self.grid.copy()
+        self.labels = (np.full(grid.shape, self.style, np.uint8) if self.labels is None
+                       else self._checked_labels(self.labels))
+        self.mark_saved()
 
     @property
     def k(self) -> int:
@@ -146,6 +164,13 @@ class Editor:
             raise GridError(f"expected a bool grid of shape {self.grid.shape}, "
                             f"got {grid.dtype} {grid.shape}")
         return grid.copy()
+
+    def _checked_labels(self, labels: np.ndarray) -> np.ndarray:
+        labels = np.asarray(labels)
+        if labels.shape != self.grid.shape or labels.dtype != np.uint8:
+            raise GridError(f"expected uint8 labels of shape {self.grid.shape}, "
+                            f"got {labels.dtype} {labels.shape}")
+        return labels.copy()
 
     # --- what the brush would touch --------------------------------------------------
     def footprint(self, hit: Hit | None, mode: str) -> list[Box]:
@@ -169,23 +194,34 @@ class Editor:
     # --- strokes --------------------------------------------------------------------
     def begin_stroke(self, mode: str) -> None:
         """Start a stroke: every dab until :meth:`end_stroke` is one undo step."""
-        if mode not in ("add", "remove"):
-            raise ValueError(f"mode must be 'add' or 'remove', got {mode!r}")
+        if mode not in MODES:
+            raise ValueError(f"mode must be one of {MODES}, got {mode!r}")
         if self.stroke_mode is not None:
             self.end_stroke()
         self.stroke_mode = mode
         self._stroke_base = self.grid.copy()
+        self._stroke_labels = self.labels.copy()
 
     def dab(self, hit: Hit | None) -> Box | None:
-        """Paint the brush at ``hit`` within the current stroke; the box that changed, if any."""
+        """Apply the brush at ``hit`` within the current stroke; the box that changed, if any.
+
+        Added voxels and painted existing ones take the brush's ``style``."""
         if self.stroke_mode is None:
             raise RuntimeError("dab() outside a stroke: call begin_stroke() first")
         changed = None
-        value = self.stroke_mode == "add"
         for box in self.footprint(hit, self.stroke_mode):
-            region = self.grid[_slices(box)]
-            if (region != value).any():
-                region[...] = value
+            s = _slices(box)
+            region, labels = self.grid[s], self.labels[s]
+            if self.stroke_mode == "paint":
+                target = region & (labels != self.style)
+                labels[target] = self.style
+            else:
+                value = self.stroke_mode == "add"
+                target = region != value
+                region[target] = value
+                if value:
+                    labels[target] = self.style
+            if target.any():
                 changed = union_box(changed, box)
         return changed
 
@@ -193,14 +229,16 @@ class Editor:
         """Close the stroke into one undo step; the box the whole stroke changed, if any."""
         if self.stroke_mode is None or self._stroke_base is None:
             return None
-        base, self._stroke_base, self.stroke_mode = self._stroke_base, None, None
-        return self._record(base)
+        base, labels = self._stroke_base, self._stroke_labels
+        self._stroke_base = self._stroke_labels = self.stroke_mode = None
+        return self._record(base, labels)
 
-    def _record(self, before: np.ndarray) -> Box | None:
-        box = changed_box(before, self.grid)
+    def _record(self, before: np.ndarray, labels_before: np.ndarray) -> Box | None:
+        box = bounding_box_of((before != self.grid) | (labels_before != self.labels))
         if box is not None:
             s = _slices(box)
-            self.undo_stack.append(Edit(box, before[s].copy(), self.grid[s].copy()))
+            self.undo_stack.append(Edit(box, before[s].copy(), self.grid[s].copy(),
+                                        labels_before[s].copy(), self.labels[s].copy()))
             del self.undo_stack[:-MAX_UNDO]
             self.redo_stack.clear()
         return box
@@ -212,13 +250,23 @@ class Editor:
         return self.end_stroke()
 
     # --- whole-grid changes and history ----------------------------------------------
-    def replace(self, grid: np.ndarray) -> Box | None:
-        """Put a whole new grid in (New, Open, a template): undoable like any edit."""
+    def replace(self, grid: np.ndarray, labels: np.ndarray | None = None) -> Box | None:
+        """Put a whole new grid in (New, Open, a template): undoable like any edit.
+
+        labels : its style labels (default: all the brush's style)"""
         grid = self._checked(grid)
+        labels = (np.full(grid.shape, self.style, np.uint8) if labels is None
+                  else self._checked_labels(labels))
         if self.stroke_mode is not None:
             self.end_stroke()
         before, self.grid = self.grid, grid
-        return self._record(before)
+        labels_before, self.labels = self.labels, labels
+        return self._record(before, labels_before)
+
+    def restyle(self, style: int) -> Box | None:
+        """Give every voxel the style ``style`` (and make it the brush's): undoable."""
+        self.style = style
+        return self.replace(self.grid, np.full(self.grid.shape, style, np.uint8))
 
     def undo(self) -> Box | None:
         """Revert the last edit; the box it touched, or None when there is nothing to undo."""
@@ -228,6 +276,7 @@ class Editor:
             return None
         edit = self.undo_stack.pop()
         self.grid[_slices(edit.box)] = edit.before
+        self.labels[_slices(edit.box)] = edit.labels_before
         self.redo_stack.append(edit)
         return edit.box
 
@@ -239,15 +288,19 @@ class Editor:
             return None
         edit = self.redo_stack.pop()
         self.grid[_slices(edit.box)] = edit.after
+        self.labels[_slices(edit.box)] = edit.labels_after
         self.undo_stack.append(edit)
         return edit.box
 
     # --- saved state ------------------------------------------------------------------
     def mark_saved(self) -> None:
-        """The current grid is what is on disk now."""
-        self._saved = self.grid.copy()
+        """The current grid and labels are what is on disk now."""
+        self._saved = (self.grid.copy(), self.labels.copy())
 
     @property
     def dirty(self) -> bool:
-        """Whether the grid differs from what was last saved (or opened)."""
-        return not np.array_equal(self.grid, self._saved)
+        """Whether the grid or the labels of its voxels differ from what was last saved."""
+        grid, labels = self._saved
+        if not np.array_equal(self.grid, grid):
+            return True
+        return not np.array_equal(self.labels[self.grid], labels[grid])

@@ -22,22 +22,34 @@ _FACES = {
 }
 _SQUARE_UV = np.array([(0, 0), (1, 0), (1, 1), (0, 1)], np.float32)
 _TRIANGLES = (0, 1, 2, 0, 2, 3)
-VOXEL_FLOATS = 8
-"""Floats per voxel-face vertex: position (3), normal (3), face uv (2)."""
+VOXEL_FLOATS = 11
+"""Floats per voxel-face vertex: position (3), normal (3), face uv (2), tint (3)."""
+
+STYLE_TINTS = np.array([
+    (1.00, 0.62, 0.55), (0.58, 0.78, 1.00), (0.62, 0.95, 0.60), (1.00, 0.88, 0.50),
+    (0.82, 0.66, 1.00), (0.55, 0.95, 0.92), (1.00, 0.70, 0.88), (0.85, 0.85, 0.62),
+], np.float32)
+"""The coarse view's tint of each style label (cycled past eight)."""
 
 
-def exposed_faces(grid: np.ndarray) -> np.ndarray:
+def style_tints(labels: np.ndarray) -> np.ndarray:
+    """(k, k, k) uint8 style labels -> (k, k, k, 3) float32 tints (``STYLE_TINTS``)."""
+    return STYLE_TINTS[labels % len(STYLE_TINTS)]
+
+
+def exposed_faces(grid: np.ndarray, tints: np.ndarray | None = None) -> np.ndarray:
     """Triangles of every voxel face that borders empty space (or the grid's outside).
 
-    grid : (k, k, k) bool
-    returns : (6 * n_faces, 8) float32 rows ``x y z nx ny nz u v``
+    grid : (k, k, k) bool; tints : (k, k, k, 3) float colour factor per voxel (default 1)
+    returns : (6 * n_faces, 11) float32 rows ``x y z nx ny nz u v r g b``
     """
     padded = np.pad(grid, 1)
     inner = padded[1:-1, 1:-1, 1:-1]
     parts = []
     for normal, corners in _FACES.items():
         shifted = np.roll(padded, shift=[-n for n in normal], axis=(0, 1, 2))[1:-1, 1:-1, 1:-1]
-        cells = np.argwhere(inner & ~shifted).astype(np.float32)  # (n, 3)
+        index = np.argwhere(inner & ~shifted)  # (n, 3)
+        cells = index.astype(np.float32)
         if not len(cells):
             continue
         quad = np.asarray(corners, np.float32)[list(_TRIANGLES)]  # (6, 3)
@@ -47,6 +59,7 @@ def exposed_faces(grid: np.ndarray) -> np.ndarray:
         rows[..., 0:3] = pos
         rows[..., 3:6] = normal
         rows[..., 6:8] = uv
+        rows[..., 8:11] = 1.0 if tints is None else tints[tuple(index.T)][:, None, :]
         parts.append(rows.reshape(-1, VOXEL_FLOATS))
     if not parts:
         return np.zeros((0, VOXEL_FLOATS), np.float32)
@@ -56,7 +69,7 @@ def exposed_faces(grid: np.ndarray) -> np.ndarray:
 def box_triangles(boxes: list[Box], inset: float = -0.02) -> np.ndarray:
     """Solid triangles of boxes (the brush highlight), grown by ``-inset`` against z-fighting.
 
-    returns : (36 * len(boxes), 8) float32 rows ``x y z nx ny nz u v``
+    returns : (36 * len(boxes), 11) float32 rows ``x y z nx ny nz u v r g b`` (tint 1)
     """
     parts = []
     for lo, hi in boxes:
@@ -67,6 +80,7 @@ def box_triangles(boxes: list[Box], inset: float = -0.02) -> np.ndarray:
             rows[:, 0:3] = lo_ + c * (hi_ - lo_)
             rows[:, 3:6] = normal
             rows[:, 6:8] = _SQUARE_UV[list(_TRIANGLES)]
+            rows[:, 8:11] = 1.0
             parts.append(rows)
     if not parts:
         return np.zeros((0, VOXEL_FLOATS), np.float32)

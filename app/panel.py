@@ -20,7 +20,8 @@ from app.controls import KEY_MAP, Pointer, set_editing
 from app.dialogs import Dialogs
 from app.editor import BRUSH_SIZES
 from app.layout import Layout, Rect
-from app.state import AppState
+from app.meshes import STYLE_TINTS
+from app.state import AppState, style_caption
 
 log = logging.getLogger(__name__)
 
@@ -94,6 +95,13 @@ def _editing(state: AppState, ptr: Pointer) -> None:
         set_editing(state, ptr, False)
     imgui.same_line()
     imgui.text_colored(_DIM, "(Space)")
+    if imgui.radio_button("Sculpt", not state.painting):
+        st.set_painting(state, False)
+    imgui.same_line()
+    if imgui.radio_button("Paint styles", state.painting):
+        st.set_painting(state, True)
+    imgui.same_line()
+    imgui.text_colored(_DIM, "(P)")
     imgui.text("Brush")
     for size in BRUSH_SIZES:
         imgui.same_line()
@@ -120,16 +128,22 @@ def _editing(state: AppState, ptr: Pointer) -> None:
     imgui.text_colored(_DIM, f"{int(state.editor.grid.sum())} voxels")
 
 
+def _tint(i: int) -> imgui.ImVec4:
+    r, g, b = (float(c) for c in STYLE_TINTS[i % len(STYLE_TINTS)])
+    return imgui.ImVec4(r, g, b, 1.0)
+
+
 def _styles(state: AppState, thumbs: Thumbnails) -> None:
+    imgui.text_colored(_DIM, "paint: the brush's style" if state.painting
+                       else "click: the whole shape's style")
     style = imgui.get_style()
     cell = THUMB + 2 * style.frame_padding.x + style.item_spacing.x
     per_row = max(1, int((imgui.get_content_region_avail().x + style.item_spacing.x) // cell))
     for i, name in enumerate(state.style_names):
         if i % per_row:
             imgui.same_line()
-        selected = i == state.geometry_style == state.texture_style
-        imgui.push_style_color(imgui.Col_.button,
-                               _SELECTED if selected else imgui.ImVec4(0.2, 0.22, 0.26, 1.0))
+        selected = i == state.editor.style
+        imgui.push_style_color(imgui.Col_.button, _SELECTED if selected else _tint(i))
         tex = thumbs.textures[i] if i < len(thumbs.textures) else None
         if tex is not None:
             clicked = imgui.image_button(f"style{i}", imgui.ImTextureRef(tex.glo),
@@ -142,13 +156,30 @@ def _styles(state: AppState, thumbs: Thumbnails) -> None:
         if imgui.is_item_hovered():
             imgui.set_tooltip(f"{i + 1}: {name}")
         if clicked:
-            st.set_styles(state, i, i)
+            st.pick_style(state, i)
+    names = state.style_names
+    present = np.unique(state.editor.labels[state.editor.grid])
+    imgui.text("In the shape:")
+    for i in present:
+        imgui.same_line()
+        imgui.color_button(f"##tint{i}", _tint(int(i)), imgui.ColorEditFlags_.no_tooltip,
+                           imgui.ImVec2(12, 12))
+        imgui.same_line()
+        imgui.text(names[int(i)] if i < len(names) else str(int(i)))
+    textures = ["per voxel (as geometry)", *names]
+    current = 0 if state.texture_style is None else state.texture_style + 1
     imgui.set_next_item_width(200)
-    changed_g, g = imgui.combo("geometry", state.geometry_style, state.style_names)
+    changed, t = imgui.combo("texture", current, textures)
+    if changed:
+        st.set_texture_style(state, None if t == 0 else t - 1)
+    label = state.editor.style
+    partner, weight = state.blends.get(label, (label, 0.0))
     imgui.set_next_item_width(200)
-    changed_t, t = imgui.combo("texture", state.texture_style, state.style_names)
-    if changed_g or changed_t:
-        st.set_styles(state, g, t)
+    changed_p, partner = imgui.combo(f"blend {names[label]} with", partner, names)
+    imgui.set_next_item_width(200)
+    changed_w, weight = imgui.slider_float("blend", weight, 0.0, 1.0, "%.2f")
+    if changed_p or changed_w:
+        st.set_blend(state, partner, weight)
 
 
 def _figures(state: AppState) -> None:
@@ -217,12 +248,11 @@ def captions(state: AppState, lay: Layout) -> None:
     if lay.coarse is not None:
         x, y, _, _ = lay.coarse
         draw.add_text(imgui.ImVec2(x + 10, y + 8), col,
-                      f"Coarse {state.category.coarse}^3 - brush {state.editor.brush}")
+                      f"Coarse {state.category.coarse}^3 - brush {state.editor.brush}"
+                      + (f" - painting {state.style_names[state.editor.style]}"
+                         if state.painting else ""))
     x, y, _, _ = lay.detail
-    names = state.style_names
-    style = names[state.geometry_style] if state.geometry_style == state.texture_style \
-        else f"{names[state.geometry_style]} / {names[state.texture_style]}"
-    text = f"Detailed {state.category.fine}^3 - {style}"
+    text = f"Detailed {state.category.fine}^3 - {style_caption(state)}"
     if state.figures.error:
         text += " - inference failed (see the panel)"
     elif state.mesh is None:

@@ -15,13 +15,14 @@ from pathlib import Path
 import numpy as np
 
 from app.camera import OrbitCamera
-from app.editor import Box, Editor
+from app.editor import Box, Editor, bounding_box_of
 from shaddr_core import paths
 from shaddr_core.categories import Category
 from shaddr_core.errors import ShaddrError
 from shaddr_core.formats import COARSE_SUFFIXES, load_coarse, save_coarse
 from shaddr_core.formats.mesh import export_mesh
 from shaddr_core.shapes import CoarseShape, Mesh
+from shaddr_core.style_field import StyleField
 from shaddr_core.worker import InferenceWorker, Request, Result, WorkerError
 
 log = logging.getLogger(__name__)
@@ -55,8 +56,12 @@ class AppState:
     worker: InferenceWorker
     style_names: list[str]
     editing: bool = True
-    geometry_style: int = 0
-    texture_style: int = 0
+    painting: bool = False
+    """Paint mode: the brush sets the style of existing voxels instead of adding or removing."""
+    texture_style: int | None = None
+    """One texture style for the whole shape, or None: each voxel's label (as its geometry)."""
+    blends: dict[int, tuple[int, float]] = field(default_factory=dict)
+    """Style label -> (partner style, weight): the voxels of that label mix the two styles."""
     mesh: Mesh | None = None
     mesh_changed: bool = True
     grid_changed: bool = True
@@ -114,10 +119,10 @@ def submit(state: AppState, changed: Box | None) -> int:
     Returns the request's id."""
     rid = state.next_request
     state.next_request += 1
-    state.worker.submit(Request(coarse=state.editor.grid.copy(),
-                                geometry_style=state.geometry_style,
-                                texture_style=state.texture_style,
-                                changed=changed, request_id=rid))
+    grid = state.editor.grid
+    styles = StyleField.from_labels(grid, state.editor.labels, texture=state.texture_style,
+                                    blend=state.blends)
+    state.worker.submit(Request(coarse=grid, changed=changed, request_id=rid, styles=styles))
     state.sent_at[rid] = time.perf_counter()
     state.latest_sent = rid
     state.figures.busy = True
@@ -152,15 +157,73 @@ def poll(state: AppState) -> int:
     return len(messages)
 
 
-def set_styles(state: AppState, geometry: int, texture: int) -> None:
-    """Choose the geometry and texture styles; the whole shape is re-detailized."""
-    n = len(state.style_names)
-    geometry, texture = min(max(geometry, 0), n - 1), min(max(texture, 0), n - 1)
-    if (geometry, texture) == (state.geometry_style, state.texture_style):
+def _clamp_style(state: AppState, style: int) -> int:
+    return min(max(int(style), 0), len(state.style_names) - 1)
+
+
+def pick_style(state: AppState, style: int) -> None:
+    """Choose the brush's style (numpad, a thumbnail). Outside paint mode the whole shape
+    takes it too, geometry and texture (an undoable edit); in paint mode only the brush."""
+    style = _clamp_style(state, style)
+    if state.painting:
+        state.editor.style = style
+        log.info("paint style %d", style)
         return
-    state.geometry_style, state.texture_style = geometry, texture
+    state.texture_style = None
+    box = state.editor.restyle(style)
+    state.grid_changed = True
     rid = submit(state, None)
-    log.info("style: geometry %d, texture %d (request %d)", geometry, texture, rid)
+    if box is not None:
+        autosave(state)
+    log.info("style %d for the whole shape (request %d)", style, rid)
+
+
+def set_texture_style(state: AppState, texture: int | None) -> None:
+    """One texture style for the whole shape (None: each voxel's own label)."""
+    texture = None if texture is None else _clamp_style(state, texture)
+    if texture == state.texture_style:
+        return
+    state.texture_style = texture
+    submit(state, None)
+    log.info("texture style: %s", "per voxel" if texture is None else texture)
+
+
+def set_blend(state: AppState, partner: int, weight: float) -> None:
+    """Mix the voxels of the brush's style with ``partner`` by ``weight`` (0 .. 1)."""
+    label = state.editor.style
+    partner, weight = _clamp_style(state, partner), float(min(max(weight, 0.0), 1.0))
+    entry = (partner, weight) if weight > 0 and partner != label else None
+    if state.blends.get(label) == entry:
+        return
+    if entry is None:
+        state.blends.pop(label, None)
+    else:
+        state.blends[label] = entry
+    region = bounding_box_of(state.editor.grid & (state.editor.labels == label))
+    if region is not None:  # only those voxels' codes change: an incremental update
+        submit(state, region)
+
+
+def set_painting(state: AppState, painting: bool) -> None:
+    """Switch the brush between sculpting (add / remove) and painting styles."""
+    state.painting = painting
+    log.info("brush: %s", "paint styles" if painting else "sculpt")
+
+
+def style_caption(state: AppState) -> str:
+    """The styles of the shape in a few words: "brick", "brick + glass / texture stone"..."""
+    names = state.style_names
+    labels = np.unique(state.editor.labels[state.editor.grid])
+    if not len(labels):
+        labels = np.array([state.editor.style])
+    text = " + ".join(names[i] if i < len(names) else str(i) for i in labels.tolist())
+    if state.texture_style is not None:
+        text += f" / texture {names[state.texture_style]}"
+    mixes = [f"{names[a]} {100 * w:.0f}% {names[b]}" for a, (b, w) in sorted(state.blends.items())
+             if a in labels]
+    if mixes:
+        text += f" (blend {', '.join(mixes)})"
+    return text
 
 
 # --- edits -------------------------------------------------------------------------------
@@ -192,28 +255,35 @@ def autosave(state: AppState) -> None:
     """Write the sculpt to the user folder (atomically); a failure becomes a message."""
     try:
         state.autosave_path.parent.mkdir(parents=True, exist_ok=True)
-        save_coarse(state.autosave_path, CoarseShape(state.editor.grid.copy()),
-                    state.category.name)
+        save_coarse(state.autosave_path, _shape(state), state.category.name)
     except (ShaddrError, OSError) as exc:
         tell(state, f"autosave failed: {exc}")
 
 
-def read_autosave(state: AppState) -> np.ndarray | None:
-    """The autosaved grid if there is one that differs from the sculpt now open."""
+def _shape(state: AppState) -> CoarseShape:
+    return CoarseShape(state.editor.grid.copy(), state.editor.labels.copy())
+
+
+def read_autosave(state: AppState) -> CoarseShape | None:
+    """The autosaved sculpt if there is one that differs from the sculpt now open."""
     if not state.autosave_path.is_file():
         return None
-    grid = read_shape(state, state.autosave_path)
-    if grid is None or np.array_equal(grid, state.editor.grid):
+    shape = read_shape(state, state.autosave_path)
+    if shape is None:
         return None
-    return grid
+    grid, labels = shape.occupancy, shape.labels
+    if np.array_equal(grid, state.editor.grid) and \
+            np.array_equal(labels[grid], state.editor.labels[grid]):
+        return None
+    return shape
 
 
-def restore_autosave(state: AppState, grid: np.ndarray) -> None:
-    """Take the autosaved grid back (undoable; unsaved until saved to a file)."""
-    state.editor.replace(grid)
+def restore_autosave(state: AppState, shape: CoarseShape) -> None:
+    """Take the autosaved sculpt back (undoable; unsaved until saved to a file)."""
+    state.editor.replace(shape.occupancy, shape.labels)
     state.grid_changed = True
     submit(state, None)
-    log.info("restored the autosave: %d voxels", int(grid.sum()))
+    log.info("restored the autosave: %d voxels", int(shape.occupancy.sum()))
 
 
 def drop_autosave(state: AppState) -> None:
@@ -222,23 +292,36 @@ def drop_autosave(state: AppState) -> None:
 
 
 # --- documents ---------------------------------------------------------------------------
-def read_shape(state: AppState, path: Path) -> np.ndarray | None:
-    """A file's grid fitted to the category, or None with a message saying why not."""
+def read_shape(state: AppState, path: Path) -> CoarseShape | None:
+    """A file's grid fitted to the category, with style labels (the brush's style where the
+    file has none or names a style this model lacks, which a message then says), or None
+    with a message saying why not."""
     try:
-        return load_coarse(path, state.category.name).occupancy
+        shape = load_coarse(path, state.category.name)
     except ShaddrError as exc:
         tell(state, f"cannot open: {exc}")
+        return None
     except Exception as exc:  # noqa: BLE001 - a corrupt file must never end the session
         tell(state, f"cannot open {path}: {type(exc).__name__}: {exc}")
-    return None
+        return None
+    style = state.editor.style
+    labels = shape.labels
+    if labels is None:
+        labels = np.full(shape.occupancy.shape, style, np.uint8)
+    unknown = shape.occupancy & (labels >= len(state.style_names))
+    if unknown.any():
+        labels = np.where(unknown, np.uint8(style), labels)
+        tell(state, f"{path}: {int(unknown.sum())} voxels have style labels the model does "
+                    f"not have (above {len(state.style_names)}); they take style {style + 1}")
+    return CoarseShape(shape.occupancy, labels)
 
 
 def open_shape(state: AppState, path: Path, as_document: bool = True) -> bool:
     """Replace the sculpt by a file's (undoable); False, with a message, if it cannot be read."""
-    grid = read_shape(state, path)
-    if grid is None:
+    shape = read_shape(state, path)
+    if shape is None:
         return False
-    state.editor.replace(grid)
+    state.editor.replace(shape.occupancy, shape.labels)
     state.editor.mark_saved()
     state.document = path if as_document else None
     state.grid_changed = True
@@ -261,7 +344,7 @@ def new_shape(state: AppState) -> None:
 def save_shape(state: AppState, path: Path) -> bool:
     """Save the sculpt; False, with a message, on failure."""
     try:
-        save_coarse(path, CoarseShape(state.editor.grid.copy()), state.category.name)
+        save_coarse(path, _shape(state), state.category.name)
     except ShaddrError as exc:
         tell(state, f"cannot save: {exc}")
         return False

@@ -13,7 +13,7 @@ import numpy as np
 from app.camera import OrbitCamera, gl_bytes
 from app.editor import Box
 from app.layout import Rect
-from app.meshes import box_edges, box_triangles, exposed_faces, ground_grid
+from app.meshes import STYLE_TINTS, box_edges, box_triangles, exposed_faces, ground_grid
 from shaddr_core.shapes import Mesh
 
 BACKGROUND = (0.16, 0.17, 0.19)
@@ -22,6 +22,14 @@ GROUND_COLOR = (0.22, 0.235, 0.26)
 GRID_COLOR = (0.36, 0.38, 0.42)
 ADD_COLOR = (0.30, 0.85, 0.45)
 REMOVE_COLOR = (0.95, 0.35, 0.30)
+
+
+def brush_color(mode: str, style: int) -> tuple[float, float, float]:
+    """The highlight colour of a brush: green adds, red removes, a paint brush has the tint
+    of the style it paints."""
+    if mode == "paint":
+        return tuple(float(c) for c in STYLE_TINTS[style % len(STYLE_TINTS)])
+    return ADD_COLOR if mode == "add" else REMOVE_COLOR
 
 _LIGHT = np.array([0.55, 0.75, 0.3])  # the two walls the home view sees differ
 _LIGHT = tuple(_LIGHT / np.linalg.norm(_LIGHT))
@@ -32,12 +40,15 @@ uniform mat4 mvp;
 in vec3 in_pos;
 in vec3 in_normal;
 in vec2 in_uv;
+in vec3 in_tint;
 out vec3 v_normal;
 out vec2 v_uv;
+out vec3 v_tint;
 void main() {
     gl_Position = mvp * vec4(in_pos, 1.0);
     v_normal = in_normal;
     v_uv = in_uv;
+    v_tint = in_tint;
 }
 """
 _VOXEL_FS = """
@@ -48,11 +59,12 @@ uniform float alpha;
 uniform float edge_strength;
 in vec3 v_normal;
 in vec2 v_uv;
+in vec3 v_tint;
 out vec4 f_color;
 void main() {
     float diffuse = max(dot(normalize(v_normal), light), 0.0);
     float sky = 0.5 + 0.5 * v_normal.y;
-    vec3 shade = color * (0.35 + 0.15 * sky + 0.55 * diffuse);
+    vec3 shade = color * v_tint * (0.35 + 0.15 * sky + 0.55 * diffuse);
     // darken a thin band at the border of each voxel face: the voxel grid stays readable
     vec2 d = min(v_uv, 1.0 - v_uv) / max(fwidth(v_uv), vec2(1e-5));
     float edge = 1.0 - clamp(min(d.x, d.y) - 0.5, 0.0, 1.0);
@@ -170,7 +182,7 @@ class Viewport:
         self.voxel_prog = ctx.program(vertex_shader=_VOXEL_VS, fragment_shader=_VOXEL_FS)
         self.line_prog = ctx.program(vertex_shader=_LINE_VS, fragment_shader=_LINE_FS)
         self.detail_prog = ctx.program(vertex_shader=_DETAIL_VS, fragment_shader=_DETAIL_FS)
-        voxel = (self.voxel_prog, "3f 3f 2f", ("in_pos", "in_normal", "in_uv"))
+        voxel = (self.voxel_prog, "3f 3f 2f 3f", ("in_pos", "in_normal", "in_uv", "in_tint"))
         self.voxels = _Drawable(ctx, *voxel)
         self.brush = _Drawable(ctx, *voxel)
         self.ground = _Drawable(ctx, *voxel)
@@ -219,9 +231,10 @@ class Viewport:
         return self._fbo
 
     # --- content ----------------------------------------------------------------------
-    def set_grid(self, grid: np.ndarray) -> None:
-        """grid : (k, k, k) bool, the coarse shape to draw."""
-        self.voxels.set(exposed_faces(grid))
+    def set_grid(self, grid: np.ndarray, tints: np.ndarray | None = None) -> None:
+        """grid : (k, k, k) bool, the coarse shape to draw; tints : (k, k, k, 3) per voxel
+        (each voxel's style, ``meshes.style_tints``)."""
+        self.voxels.set(exposed_faces(grid, tints))
 
     def set_brush(self, boxes: list[Box]) -> None:
         """The footprint to highlight (empty list: none)."""
@@ -268,7 +281,7 @@ class Viewport:
         self.ground.render()
 
     def draw_coarse(self, rect: Rect, window_height: int, camera: OrbitCamera,
-                    brush_mode: str, scale: float = 1.0) -> None:
+                    brush: tuple[float, float, float], scale: float = 1.0) -> None:
         """The coarse pane: ground, grid lines, shaded voxels, the brush highlight."""
         aspect = self._begin(rect, window_height, scale)
         mvp = gl_bytes(camera.projection_matrix(aspect) @ camera.view_matrix())
@@ -281,7 +294,7 @@ class Viewport:
         self.voxel_prog["edge_strength"].value = 0.35
         self.voxels.render()
         if self._brush_boxes:
-            color = ADD_COLOR if brush_mode == "add" else REMOVE_COLOR
+            color = brush
             ctx.enable(moderngl.BLEND)
             ctx.blend_func = moderngl.SRC_ALPHA, moderngl.ONE_MINUS_SRC_ALPHA
             ctx.depth_mask = False

@@ -27,8 +27,9 @@ from app.controls import Pointer
 from app.decimate import preview_mesh
 from app.editor import Editor
 from app.layout import layout
+from app.meshes import style_tints
 from app.state import AppState
-from app.viewport import Viewport
+from app.viewport import Viewport, brush_color
 from shaddr_core.categories import Category
 from shaddr_core.worker import InferenceWorker
 
@@ -99,14 +100,16 @@ def _initial_state(opts: Options, worker: InferenceWorker,
     templates = st.templates(cat.name)
     start = opts.open_file or (templates[0] if templates else None)
     if start is not None:
-        grid = st.read_shape(state, start)
-        if grid is not None:
-            editor.grid[...] = grid
+        shape = st.read_shape(state, start)
+        if shape is not None:
+            editor.grid[...] = shape.occupancy
+            editor.labels[...] = shape.labels
             editor.mark_saved()
             state.document = opts.open_file
     dialogs.restore = st.read_autosave(state)
     if dialogs.restore is not None:
-        log.info("offering the autosave back: %d voxels", int(dialogs.restore.sum()))
+        log.info("offering the autosave back: %d voxels",
+                 int(dialogs.restore.occupancy.sum()))
     st.submit(state, None)
     return state, dialogs
 
@@ -206,8 +209,8 @@ def _loop(window, ctx: moderngl.Context, events: list[tuple], state: AppState,
         ctx.clear(*_panel_background(), 1.0)
         scale = fb_width / width
         if lay.coarse is not None:
-            viewport.draw_coarse(lay.coarse, height, state.camera,
-                                 controls.brush_mode(ptr), scale)
+            brush = brush_color(controls.brush_mode(state, ptr), state.editor.style)
+            viewport.draw_coarse(lay.coarse, height, state.camera, brush, scale)
         viewport.draw_detail(lay.detail, height, state.camera, ptr.camera_moved, scale)
         imgui.backends.opengl3_render_draw_data(imgui.get_draw_data())
         glfw.swap_buffers(window)
@@ -252,13 +255,13 @@ def _panel_background() -> tuple[float, float, float]:
 def _upload(state: AppState, viewport: Viewport, ptr: Pointer) -> None:
     """Push changed content to GL buffers: only what changed since the last frame."""
     if state.grid_changed:
-        viewport.set_grid(state.editor.grid)
+        viewport.set_grid(state.editor.grid, style_tints(state.editor.labels))
         state.grid_changed = False
     if state.mesh_changed:
         mesh = state.mesh
         viewport.set_mesh(mesh, None if mesh is None else preview_mesh(mesh))
         state.mesh_changed = False
-    mode = controls.brush_mode(ptr)
+    mode = controls.brush_mode(state, ptr)
     viewport.set_brush(state.editor.footprint(ptr.hover, mode) if state.editing else [])
 
 

@@ -12,8 +12,8 @@ shapes) it times, through the same ``EditSession`` the app's worker runs:
 Each figure is the median over shapes and repeats, after one untimed warm-up per shape (the
 first pass over a new input size prepares the convolution kernels). Timings do not depend on
 the weights, so without a trained model an untrained one of the CPU preset is timed
-(``--paper-size``: of the authors' network size), its output biased to fill the generator
-mask so that meshing has a surface of a building's size to extract.
+(``--paper-size``: of the authors' network size; ``--preset``: of any preset), its output
+biased to fill the generator mask so that meshing has a surface of a building's size.
 """
 
 from __future__ import annotations
@@ -96,11 +96,11 @@ def _untrained(category: str, preset_name: str, device: str | None) -> Detailize
                       device=device)
 
 
-def bench_model(category: str, checkpoint: Path | None, paper_size: bool,
+def bench_model(category: str, checkpoint: Path | None, preset: str | None,
                 device: str | None) -> tuple[Detailizer, str]:
-    """The model to time and a line saying which it is."""
-    if paper_size:
-        return _untrained(category, "paper", device), "untrained, paper preset"
+    """The model to time and a line saying which it is (``preset``: an untrained one)."""
+    if preset is not None:
+        return _untrained(category, preset, device), f"untrained, {preset} preset"
     if checkpoint is None and (default_checkpoint_dir(category) / "model.pt").is_file():
         checkpoint = default_checkpoint_dir(category)
     if checkpoint is not None:
@@ -108,7 +108,7 @@ def bench_model(category: str, checkpoint: Path | None, paper_size: bool,
     return _untrained(category, "cpu", device), "untrained, cpu preset"
 
 
-def run_bench(category: str, checkpoint: Path | None = None, paper_size: bool = False,
+def run_bench(category: str, checkpoint: Path | None = None, preset: str | None = None,
               shapes: int = 4, repeats: int = 3, device: str | None = None,
               threads: int | None = None) -> dict:
     """Median timings (ms) over ``shapes`` coarse shapes x ``repeats``; see the module doc.
@@ -117,7 +117,7 @@ def run_bench(category: str, checkpoint: Path | None = None, paper_size: bool = 
     """
     from tqdm import tqdm
 
-    detailizer, model = bench_model(category, checkpoint, paper_size, device)
+    detailizer, model = bench_model(category, checkpoint, preset, device)
     if threads:
         torch.set_num_threads(threads)
     session = EditSession(detailizer)

@@ -142,19 +142,26 @@ def _add_detailize(sub) -> None:
 
         geometry = args.style if args.geometry_style is None else args.geometry_style
         texture = args.style if args.texture_style is None else args.texture_style
+        if not 0.0 <= args.blend <= 1.0:
+            raise ShaddrError(f"--blend: expected 0 .. 1, got {args.blend}")
         timings = detailize_file(args.input, args.output, args.category, geometry, texture,
-                                 args.checkpoint, args.device)
+                                 args.checkpoint, args.device, args.blend_style, args.blend)
         print(f"wrote {args.output} (network {timings['network_ms']:.0f} ms)")
 
     p = sub.add_parser("detailize", help="coarse voxels -> detailed, coloured mesh")
     p.add_argument("input", type=Path, help="coarse shape: .vox, .binvox or .npz")
     p.add_argument("--category", required=True, choices=sorted(CATEGORIES))
-    p.add_argument("--style", type=int, default=0, metavar="N",
-                   help="style index for geometry and texture (default 0)")
+    p.add_argument("--style", type=int, default=None, metavar="N",
+                   help="style index for geometry and texture of the whole shape (default: "
+                        "the file's style labels, else 0)")
     p.add_argument("--geometry-style", type=int, default=None, metavar="N",
                    help="geometry style index (default: --style)")
     p.add_argument("--texture-style", type=int, default=None, metavar="N",
                    help="texture style index (default: --style)")
+    p.add_argument("--blend-style", type=int, default=None, metavar="N",
+                   help="mix every voxel's styles with this style ...")
+    p.add_argument("--blend", type=float, default=0.5, metavar="W",
+                   help="... by this weight, 0 .. 1 (default 0.5)")
     p.add_argument("-o", "--output", type=Path, required=True,
                    help=".glb, .ply or .obj mesh, or .npz (the fine result as a style shape)")
     p.add_argument("--checkpoint", type=Path, default=None,
@@ -170,7 +177,8 @@ def _add_bench(sub) -> None:
 
         from shaddr_core.bench import run_bench
 
-        result = run_bench(args.category, args.checkpoint, args.paper_size, args.shapes,
+        preset = "paper" if args.paper_size else args.preset
+        result = run_bench(args.category, args.checkpoint, preset, args.shapes,
                            args.repeats, args.device, args.threads)
         if args.json:
             print(json.dumps(result, indent=2))
@@ -183,6 +191,8 @@ def _add_bench(sub) -> None:
     p.add_argument("--json", action="store_true", help="print the figures as JSON")
     p.add_argument("--paper-size", action="store_true",
                    help="time an untrained model of the authors' network size")
+    p.add_argument("--preset", default=None,
+                   help="time an untrained model of this training preset's network size")
     p.add_argument("--checkpoint", type=Path, default=None,
                    help="model to time (default: the bundled one, else an untrained CPU preset)")
     p.add_argument("--shapes", type=int, default=4, help="coarse shapes to time (default 4)")

@@ -28,6 +28,7 @@ from shaddr_core.errors import CheckpointError, GridError
 from shaddr_core.nets import GeometryGenerator, TextureGenerator
 from shaddr_core.nets.layers import CODE_DIM
 from shaddr_core.shapes import check_grid
+from shaddr_core.style_field import StyleField
 from shaddr_core.surface import BlockMesher, Box, union_box
 from shaddr_core.voxels import bounding_box, crop_box, dilate
 from shaddr_core.worker import Request, Result
@@ -42,6 +43,7 @@ class Detailed:
     colors : (K/f, K/f, K/f, 3) uint8 (f = ``Detailizer.color_factor``); only the colours of
         occupied voxels are meaningful (the texture generator is not masked)
     coarse : (k, k, k) bool, the input
+    styles : the styles of every coarse voxel it was made in
     box : fine voxels ``(lo, hi)`` written by the pass that made this state; outside it the
         arrays equal those of the previous state (an update) or are zero (a full pass)
     """
@@ -49,8 +51,7 @@ class Detailed:
     occupancy: np.ndarray
     colors: np.ndarray
     coarse: np.ndarray
-    geometry_style: int
-    texture_style: int
+    styles: StyleField
     box: Box
 
 
@@ -109,7 +110,7 @@ class Detailizer:
         if texture is None:
             self.color_factor = 8
         else:
-            self.color_factor = 8 // texture.tap_scale[self._texture_output]
+            self.color_factor = 8 // texture.tap_scale[self.texture.output_name]
         """Fine resolution / colour resolution: 1 (colours at K), 2 (at K/2), 8 (untextured)."""
 
     @classmethod
@@ -156,32 +157,70 @@ class Detailizer:
         return net
 
     @property
-    def _texture_output(self) -> str:
-        return "fine" if "to_fine" in self.texture.outputs else "half"
-
-    @property
     def n_styles(self) -> int:
         return len(self.geometry_codes)
 
     # ----- checks ------------------------------------------------------------------------------
 
-    def _check(self, coarse: np.ndarray, geometry_style: int, texture_style: int) -> np.ndarray:
+    def _check(self, coarse: np.ndarray) -> np.ndarray:
         coarse = np.asarray(coarse)
         check_grid(coarse, "coarse", cube=True)
         k = self.category.coarse
         if coarse.shape != (k, k, k) or coarse.dtype != np.bool_:
             raise GridError(f"coarse: expected bool {(k, k, k)} for {self.category.name}, "
                             f"got {coarse.dtype} {coarse.shape}")
-        for label, s in (("geometry style", geometry_style), ("texture style", texture_style)):
-            if not 0 <= int(s) < self.n_styles:
-                names = f" ({', '.join(self.style_names)})" if self.style_names else ""
-                raise GridError(f"{label}: expected 0 .. {self.n_styles - 1}{names}, got {s}")
         return coarse
+
+    def style_field(self, geometry_style: int | StyleField,
+                    texture_style: int | None = None) -> StyleField:
+        """A checked field: ``geometry_style`` as it is, or the uniform field of two styles."""
+        if isinstance(geometry_style, StyleField):
+            styles = geometry_style
+        else:
+            texture_style = geometry_style if texture_style is None else texture_style
+            for label, s in (("geometry style", geometry_style), ("texture style", texture_style)):
+                if not 0 <= int(s) < self.n_styles:
+                    names = f" ({', '.join(self.style_names)})" if self.style_names else ""
+                    raise GridError(f"{label}: expected 0 .. {self.n_styles - 1}{names}, got {s}")
+            styles = StyleField.uniform(self.category.coarse, int(geometry_style),
+                                        int(texture_style))
+        k = self.category.coarse
+        if styles.geometry.shape != (k, k, k):
+            raise GridError(f"style field: expected {(k, k, k)} for {self.category.name}, "
+                            f"got {styles.geometry.shape}")
+        styles.check(self.n_styles)
+        return styles
 
     # ----- the networks over one box -----------------------------------------------------------
 
-    def _run(self, coarse: np.ndarray, lo: np.ndarray, hi: np.ndarray, geometry_style: int,
-             texture_style: int) -> tuple[np.ndarray, np.ndarray]:
+    def _codes(self, styles: StyleField, lo: np.ndarray, hi: np.ndarray
+               ) -> tuple[torch.Tensor, torch.Tensor]:
+        """Geometry and texture codes of the coarse voxels ``[lo - halo, hi + halo)``: (1, 8)
+        vectors when they are all the same there (the fast path), else (1, 8, D, H, W) fields.
+        Outside the grid a field repeats its border voxels."""
+        k = self.category.coarse
+        index = np.ix_(*(np.clip(np.arange(a - self.halo, b + self.halo), 0, k - 1)
+                         for a, b in zip(lo, hi, strict=True)))
+        box = tuple(slice(max(a - self.halo, 0), min(b + self.halo, k))
+                    for a, b in zip(lo, hi, strict=True))
+        same = styles.uniform_styles(box)
+        out = []
+        for table, first, second in ((self.geometry_codes, "geometry", "geometry_blend"),
+                                     (self.texture_codes, "texture", "texture_blend")):
+            if same is not None:
+                g, t, gb, tb, w = same
+                a, b = (g, gb) if first == "geometry" else (t, tb)
+                out.append(((1 - w) * table[a] + w * table[b])[None])
+                continue
+            a = torch.from_numpy(getattr(styles, first)[index].astype(np.int64))
+            b = torch.from_numpy(getattr(styles, second)[index].astype(np.int64))
+            w = torch.from_numpy(styles.weight[index])[..., None].to(self.device)
+            code = (1 - w) * table[a.to(self.device)] + w * table[b.to(self.device)]
+            out.append(code.permute(3, 0, 1, 2)[None].contiguous())  # (1, 8, D, H, W)
+        return out[0], out[1]
+
+    def _run(self, coarse: np.ndarray, lo: np.ndarray, hi: np.ndarray, styles: StyleField
+             ) -> tuple[np.ndarray, np.ndarray]:
         """Outputs for the coarse voxels ``[lo, hi)``, n = hi - lo.
 
         Returns occupancy (8 n0, 8 n1, 8 n2) float32 and colours (8 n0 / f, ..., 3) uint8.
@@ -189,23 +228,27 @@ class Detailizer:
         block, _ = crop_box(coarse, lo, hi, pad=self.halo)
         x = torch.from_numpy(block.astype(np.float32))[None, None].to(self.device)
         x = x.contiguous(memory_format=torch.channels_last_3d)  # (1, 1, n + 2h, ...)
-        gcode = self.geometry_codes[geometry_style][None]  # (1, 8)
-        tcode = self.texture_codes[texture_style][None]
+        gcode, tcode = self._codes(styles, lo, hi)
 
-        def cut(net: torch.nn.Module) -> torch.Tensor:  # the input with that net's own halo
+        def cut(net: torch.nn.Module, t: torch.Tensor) -> torch.Tensor:
+            """The input (or a code field) with that net's own halo."""
             c = self.halo - net.halo
-            return x[:, :, c:x.shape[2] - c, c:x.shape[3] - c, c:x.shape[4] - c]
+            if t.dim() == 2 or c == 0:
+                return t
+            return t[:, :, c:t.shape[2] - c, c:t.shape[3] - c, c:t.shape[4] - c]
 
         bf16 = self.precision == "bf16"
         with torch.inference_mode(), torch.autocast(self.device.type, dtype=torch.bfloat16,
                                                     enabled=bf16):
-            occ = self.geometry(cut(self.geometry), gcode)["fine"][0, 0]  # (8n0, 8n1, 8n2)
-            occ = occ.float().cpu().numpy()
+            occ = self.geometry(cut(self.geometry, x), cut(self.geometry, gcode),
+                                ("fine",))["fine"]
+            occ = occ[0, 0].float().cpu().numpy()  # (8n0, 8n1, 8n2)
             if self.texture is None:
                 rgb = np.empty((*(hi - lo), 3), np.uint8)
                 rgb[...] = UNTEXTURED
                 return occ, rgb
-            rgb = self.texture(cut(self.texture), gcode, tcode)[self._texture_output][0]
+            t = self.texture
+            rgb = t(cut(t, x), cut(t, gcode), cut(t, tcode))[t.output_name][0]
             # (3, D, H, W) channels-last in memory -> (D, H, W, 3) in memory order, then uint8
             rgb = (rgb.permute(1, 2, 3, 0).float().clamp(0, 1) * 255).round().to(torch.uint8)
         return occ, rgb.cpu().numpy()
@@ -223,11 +266,10 @@ class Detailizer:
             return None
         return _box(lo, hi)
 
-    def _paste(self, state: Detailed, coarse: np.ndarray, region: Box, geometry_style: int,
-               texture_style: int) -> Box:
+    def _paste(self, state: Detailed, coarse: np.ndarray, region: Box) -> Box:
         """Compute ``region`` (coarse) into ``state``'s arrays; returns the fine box written."""
         lo, hi = np.array(region[0]), np.array(region[1])
-        occ, rgb = self._run(coarse, lo, hi, geometry_style, texture_style)
+        occ, rgb = self._run(coarse, lo, hi, state.styles)
         f = self.color_factor
         flo, fhi = 8 * lo, 8 * hi
         state.occupancy[tuple(slice(a, b) for a, b in zip(flo, fhi, strict=True))] = occ
@@ -247,40 +289,45 @@ class Detailizer:
         side = big // self.color_factor
         return Detailed(np.zeros((big, big, big), np.float32),
                         np.zeros((side, side, side, 3), np.uint8), np.zeros((k, k, k), bool),
-                        0, 0, ((0, 0, 0), (0, 0, 0)))
+                        StyleField.uniform(k, 0), ((0, 0, 0), (0, 0, 0)))
 
-    def detailize(self, coarse: np.ndarray, geometry_style: int, texture_style: int) -> Detailed:
-        """The whole shape.
+    def detailize(self, coarse: np.ndarray, geometry_style: int | StyleField,
+                  texture_style: int | None = None) -> Detailed:
+        """The whole shape, in one geometry and one texture style or in a ``StyleField``.
 
         coarse : (k, k, k) bool -> Detailed with occupancy (8k)^3 and colours
         """
-        coarse = self._check(coarse, geometry_style, texture_style)
+        coarse = self._check(coarse)
         state = self.empty()
         state.coarse = coarse.copy()
-        state.geometry_style, state.texture_style = int(geometry_style), int(texture_style)
+        state.styles = self.style_field(geometry_style, texture_style).copy()
         if not coarse.any():
             return state
         lo, hi = bounding_box(coarse)
         region = self._region(coarse, lo - 1, hi + 1)  # the generator mask reaches one voxel
         if region is not None:
-            state.box = self._paste(state, coarse, region, geometry_style, texture_style)
+            state.box = self._paste(state, coarse, region)
         return state
 
-    def update(self, state: Detailed, coarse: np.ndarray, changed: Box | None = None) -> Detailed:
-        """``state`` after its coarse grid became ``coarse``, recomputing only what can change.
+    def update(self, state: Detailed, coarse: np.ndarray, changed: Box | None = None,
+               styles: StyleField | None = None) -> Detailed:
+        """``state`` after its coarse grid became ``coarse`` (and its styles ``styles``, if
+        given), recomputing only what can change.
 
         Modifies ``state``'s arrays in place and returns it with the new coarse grid and the
-        fine box that was rewritten. The edited voxels are found by comparing the grids;
-        ``changed`` (coarse ``(lo, hi)``), when given, is recomputed as well.
+        fine box that was rewritten. The edited voxels are found by comparing the grids and
+        the fields; ``changed`` (coarse ``(lo, hi)``), when given, is recomputed as well.
         """
-        coarse = self._check(coarse, state.geometry_style, state.texture_style)
-        diff = coarse != state.coarse
+        coarse = self._check(coarse)
+        styles = state.styles if styles is None else self.style_field(styles)
+        diff = (coarse != state.coarse) | styles.differs(state.styles)
         boxes = [bounding_box(diff)] if diff.any() else []
         if changed is not None:
             boxes.append((np.asarray(changed[0]), np.asarray(changed[1])))
         state.box = ((0, 0, 0), (0, 0, 0))
         either = coarse | state.coarse
         state.coarse = coarse.copy()
+        state.styles = styles.copy()
         if not boxes or not either.any():
             return state
         lo = np.min([b[0] for b in boxes], axis=0)
@@ -291,17 +338,16 @@ class Detailizer:
         region = self._region(coarse, np.maximum(lo - self.halo, mlo),
                               np.minimum(hi + self.halo, mhi))
         if region is not None:
-            state.box = self._paste(state, coarse, region, state.geometry_style,
-                                    state.texture_style)
+            state.box = self._paste(state, coarse, region)
         return state
 
 
 class EditSession:
     """Coarse grid in, coloured mesh out, incrementally where it can: the worker's engine.
 
-    A request with the same styles as the last one and a ``changed`` box is an edit: the
-    detailizer updates its previous result and the mesher redoes only the blocks that changed.
-    Anything else (new styles, ``changed`` None, the first request) is a full regeneration.
+    A request with a ``changed`` box is an edit: the detailizer updates its previous result
+    where the grid or the style field changed (and inside the box), and the mesher redoes only
+    the blocks that changed. ``changed`` None, or the first request, is a full regeneration.
     """
 
     def __init__(self, detailizer: Detailizer) -> None:
@@ -315,16 +361,16 @@ class EditSession:
         """Detailize and mesh ``request``; timings in milliseconds."""
         t0 = time.perf_counter()
         previous = self.state
-        incremental = (previous is not None and request.changed is not None
-                       and (previous.geometry_style, previous.texture_style)
-                       == (request.geometry_style, request.texture_style))
+        styles = self.detailizer.style_field(
+            request.styles if request.styles is not None else request.geometry_style,
+            request.texture_style)
+        incremental = previous is not None and request.changed is not None
         if incremental:
-            state = self.detailizer.update(previous, request.coarse, request.changed)
+            state = self.detailizer.update(previous, request.coarse, request.changed, styles)
             box = state.box
             self._extent = union_box(self._extent, box)
         else:
-            state = self.detailizer.detailize(request.coarse, request.geometry_style,
-                                              request.texture_style)
+            state = self.detailizer.detailize(request.coarse, styles)
             box = union_box(self._extent, state.box)  # also clears what the last shape left
             self._extent = state.box
         self.state = state
@@ -346,11 +392,17 @@ def load_detailizer(category: str, checkpoint: str | Path | None = None,
         category=category, device=device)
 
 
-def detailize_file(source: str | Path, target: str | Path, category: str, geometry_style: int,
-                   texture_style: int, checkpoint: str | Path | None = None,
-                   device: str | None = None) -> dict[str, float]:
+def detailize_file(source: str | Path, target: str | Path, category: str,
+                   geometry_style: int | None = None, texture_style: int | None = None,
+                   checkpoint: str | Path | None = None, device: str | None = None,
+                   blend_style: int | None = None, blend: float = 0.0) -> dict[str, float]:
     """``shaddr-core detailize``: a coarse file (.vox, .binvox, .npz) -> a mesh (.glb, .ply,
-    .obj) or the fine result as a style shape (.npz); returns timings in milliseconds."""
+    .obj) or the fine result as a style shape (.npz); returns timings in milliseconds.
+
+    The file's style labels (a labelled .npz or .vox, else style 0) style each voxel, unless
+    ``geometry_style`` / ``texture_style`` name one style for the whole shape; ``blend_style``
+    mixes every voxel with that style by ``blend`` (0 .. 1).
+    """
     from tqdm import tqdm
 
     from shaddr_core.errors import VoxelFileError
@@ -369,11 +421,26 @@ def detailize_file(source: str | Path, target: str | Path, category: str, geomet
     timings: dict[str, float] = {}
     with tqdm(total=4, desc="detailize", unit="step", leave=False) as bar:
         t = time.perf_counter()
-        coarse = load_coarse(source, category).occupancy
+        shape = load_coarse(source, category)
+        coarse = shape.occupancy
+        labels = shape.labels if shape.labels is not None else np.zeros(coarse.shape, np.uint8)
+        mix = None if blend_style is None else {int(v): (blend_style, blend)
+                                                 for v in np.unique(labels)}
+        try:
+            styles = StyleField.from_labels(coarse, labels, geometry_style, texture_style, mix)
+        except GridError as exc:
+            raise VoxelFileError(source, str(exc)) from None
         detailizer = load_detailizer(category, checkpoint, device)
+        if shape.labels is not None and int(labels[coarse].max(initial=0)) >= \
+                detailizer.n_styles and (geometry_style is None or texture_style is None):
+            raise VoxelFileError(source, f"style label {int(labels[coarse].max())} (a .vox "
+                                         f"palette index - 1) is not one of the model's "
+                                         f"{detailizer.n_styles} styles; pass --style N to "
+                                         "ignore the labels")
+        styles = detailizer.style_field(styles)
         bar.update()
         t1 = time.perf_counter()
-        state = detailizer.detailize(coarse, geometry_style, texture_style)
+        state = detailizer.detailize(coarse, styles)
         bar.update()
         t2 = time.perf_counter()
         if suffix == ".npz":
@@ -382,8 +449,9 @@ def detailize_file(source: str | Path, target: str | Path, category: str, geomet
                 [upsample_nearest(state.colors[..., c], f) for c in range(3)], axis=-1)
             names = detailizer.style_names
             meta = {"source": source.name, "category": category,
-                    "geometry_style": int(geometry_style), "texture_style": int(texture_style),
-                    "style_names": names}
+                    "geometry_styles": sorted(int(v) for v in np.unique(styles.geometry)),
+                    "texture_styles": sorted(int(v) for v in np.unique(styles.texture)),
+                    "blend": float(styles.weight.max()), "style_names": names}
             occupied = state.occupancy > LEVEL
             if not occupied.any():
                 raise GridError(f"{source}: the detailized shape is empty")

@@ -9,6 +9,7 @@ comes back as a ``WorkerError`` message and the thread goes on with the next req
 
 from __future__ import annotations
 
+import dataclasses
 import logging
 import threading
 import time
@@ -20,6 +21,7 @@ import numpy as np
 
 from shaddr_core.errors import GridError, ShaddrError
 from shaddr_core.shapes import Mesh, check_grid
+from shaddr_core.style_field import StyleField
 from shaddr_core.surface import Box, union_box
 
 log = logging.getLogger(__name__)
@@ -29,22 +31,27 @@ class Request:
     """What the app asks for: detailize this coarse grid in these styles.
 
     coarse : (k, k, k) bool, copied on construction (the app may go on editing its own grid)
+    geometry_style, texture_style : the styles of the whole shape, unless ``styles`` is given
     changed : coarse voxels ``(lo, hi)`` edited since the previous request, or None to ask for
         a full regeneration (a new shape, a reset)
+    styles : a style per coarse voxel (local style control), copied too
     """
 
     coarse: np.ndarray
-    geometry_style: int
-    texture_style: int
+    geometry_style: int = 0
+    texture_style: int = 0
     changed: Box | None = None
     request_id: int = 0
     submitted: float = field(default=0.0, compare=False)
+    styles: StyleField | None = None
 
     def __post_init__(self) -> None:
         check_grid(np.asarray(self.coarse), "coarse", cube=True)
         if np.asarray(self.coarse).dtype != np.bool_:
             raise GridError(f"coarse: expected dtype bool, got {np.asarray(self.coarse).dtype}")
         self.coarse = np.array(self.coarse, copy=True)
+        if self.styles is not None:
+            self.styles = self.styles.copy()
 
 
 @dataclass
@@ -79,8 +86,7 @@ def merge(older: Request, newer: Request) -> Request:
     changed = None
     if older.changed is not None and newer.changed is not None:
         changed = union_box(older.changed, newer.changed)
-    return Request(newer.coarse, newer.geometry_style, newer.texture_style, changed,
-                   newer.request_id, older.submitted)
+    return dataclasses.replace(newer, changed=changed, submitted=older.submitted)
 
 
 def _message(exc: BaseException) -> str:

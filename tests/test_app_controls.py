@@ -5,6 +5,7 @@ import numpy as np
 import pytest
 
 from app import controls
+from app import state as st
 from app.camera import OrbitCamera
 from app.controls import Pointer
 from app.editor import Editor
@@ -133,12 +134,19 @@ def test_keys(app):
         controls.handle(state, ptr, lay, [("key", key, 0)], True, True)
         assert state.editor.brush == size
     controls.handle(state, ptr, lay, [("key", glfw.KEY_KP_3, 0)], True, True)
-    assert (state.geometry_style, state.texture_style) == (2, 2)
+    assert state.editor.style == 2 and (state.editor.labels == 2).all()
     assert state.worker.requests[-1].changed is None  # a style change redoes everything
+    assert (state.worker.requests[-1].styles.texture == 2).all()
     controls.handle(state, ptr, lay, [("key", glfw.KEY_5, 0)], True, True)
-    assert state.geometry_style == 4
+    assert state.editor.style == 4
     controls.handle(state, ptr, lay, [("key", glfw.KEY_9, 0)], True, True)
-    assert state.geometry_style == 4  # there is no ninth style
+    assert state.editor.style == 4  # there is no ninth style
+    controls.handle(state, ptr, lay, [("key", glfw.KEY_P, 0)], True, True)
+    assert state.painting
+    controls.handle(state, ptr, lay, [("key", glfw.KEY_2, 0)], True, True)
+    assert state.editor.style == 1 and (state.editor.labels == 4).all()  # only the brush
+    controls.handle(state, ptr, lay, [("key", glfw.KEY_P, 0)], True, True)
+    assert not state.painting
     controls.handle(state, ptr, lay, [("key", glfw.KEY_SPACE, 0)], True, True)
     assert not state.editing
     controls.handle(state, ptr, lay, [("key", glfw.KEY_SPACE, 0)], True, False)
@@ -168,10 +176,32 @@ def test_hover_shows_the_footprint_only_in_the_coarse_pane_while_editing(app):
     controls.handle(state, ptr, lay, [("move", *_pixel(lay, (16.5, TOP_Y, 16.5)))], True, True)
     assert ptr.hover is not None and ptr.hover.voxel == (16, TOP_Y - 1, 16)
     state.editor.brush = 3
-    assert state.editor.footprint(ptr.hover, controls.brush_mode(ptr)) == [
+    assert state.editor.footprint(ptr.hover, controls.brush_mode(state, ptr)) == [
         ((15, TOP_Y, 15), (18, TOP_Y + 3, 18))]
     controls.handle(state, ptr, lay, [("move", *_pixel(lay, (16.5, TOP_Y, 16.5)))], False, True)
     assert ptr.hover is None  # over imgui
     state.editing = False
     controls.handle(state, ptr, lay, [("move", *_pixel(lay, (16.5, TOP_Y, 16.5)))], True, True)
     assert ptr.hover is None
+
+
+def test_paint_mode_paints_existing_voxels_and_right_click_picks_a_style(app):
+    state, ptr, lay = app
+    before = state.editor.grid.copy()
+    st.set_painting(state, True)
+    state.editor.style = 3
+    state.editor.brush = 3
+    _click(state, ptr, lay, _pixel(lay, (16.5, TOP_Y, 16.5)))
+    assert np.array_equal(state.editor.grid, before)  # nothing added or removed
+    painted = state.editor.grid & (state.editor.labels == 3)
+    assert painted.sum() == 9 * 3  # the 3x3 brush, three voxels deep
+    assert painted[15:18, TOP_Y - 3:TOP_Y, 15:18].all()
+    request = state.worker.requests[-1]
+    assert request.changed == ((15, TOP_Y - 3, 15), (18, TOP_Y, 18))
+    assert (request.styles.geometry[painted] == 3).all()
+    assert controls.brush_mode(state, ptr) == "paint"
+    state.editor.style = 0
+    _click(state, ptr, lay, _pixel(lay, (16.5, TOP_Y, 16.5)), glfw.MOUSE_BUTTON_RIGHT)
+    assert state.editor.style == 3 and np.array_equal(state.editor.grid, before)
+    controls.handle(state, ptr, lay, [("key", glfw.KEY_Z, glfw.MOD_CONTROL)], True, True)
+    assert not (state.editor.labels == 3).any()  # painting is undoable

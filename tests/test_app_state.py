@@ -18,14 +18,16 @@ K = 32
 
 
 class CubesEngine:
-    """A stand-in model: one triangle per occupied coarse voxel, coloured by texture style."""
+    """A stand-in model: one triangle per occupied coarse voxel, coloured by its texture
+    style."""
 
     def run(self, request):
         cells = np.argwhere(request.coarse).astype(np.float32) * 8
         n = len(cells)
         vertices = np.concatenate([cells, cells + [8, 0, 0], cells + [0, 8, 0]])
         faces = np.arange(3 * n, dtype=np.int32).reshape(3, n).T
-        colors = np.full((3 * n, 3), 40 * request.texture_style, np.uint8)
+        texture = request.styles.texture[request.coarse].astype(np.uint8)
+        colors = np.repeat(np.tile(40 * texture, 3)[:, None], 3, axis=1)
         return Result(request.request_id, Mesh(vertices, faces, colors), {"total_ms": 1.0})
 
 
@@ -71,12 +73,61 @@ def test_a_request_comes_back_as_the_mesh_with_figures(state):
 
 
 def test_style_change_regenerates_with_the_new_style(state):
-    st.set_styles(state, 2, 3)
+    st.pick_style(state, 2)
+    st.set_texture_style(state, 3)
     _wait(state)
-    assert (state.geometry_style, state.texture_style) == (2, 3)
+    assert state.editor.style == 2 and (state.editor.labels == 2).all()
     assert np.all(state.mesh.colors == 120)
-    st.set_styles(state, 99, 99)  # clamped to the styles there are
-    assert state.geometry_style == 3
+    st.set_texture_style(state, None)
+    _wait(state)
+    assert np.all(state.mesh.colors == 80)
+    st.pick_style(state, 99)  # clamped to the styles there are
+    assert state.editor.style == 3
+    state.editor.undo()  # a whole-shape style is an edit like any other
+    assert (state.editor.labels == 2).all()
+
+
+def test_painted_labels_reach_the_worker_blend_and_survive_save_and_open(state, tmp_path):
+    st.pick_style(state, 1)
+    st.set_painting(state, True)
+    st.pick_style(state, 3)  # in paint mode: the brush only
+    assert (state.editor.labels == 1).all()
+    state.editor.click(Hit((12, K // 3 - 1, 12), (0, 1, 0)), "paint")
+    painted = state.editor.grid & (state.editor.labels == 3)
+    assert painted.sum() == 1
+    st.submit(state, ((12, K // 3 - 1, 12), (13, K // 3, 13)))
+    _wait(state)
+    assert sorted(set(state.mesh.colors[:, 0].tolist())) == [40, 120]
+    assert st.style_caption(state) == "s1 + s3"
+    sent = state.latest_sent
+    st.set_blend(state, 0, 0.25)
+    assert state.blends == {3: (0, 0.25)} and state.latest_sent == sent + 1
+    assert "blend s3 25% s0" in st.style_caption(state)
+    field = st.StyleField.from_labels(state.editor.grid, state.editor.labels,
+                                      blend=state.blends)
+    others = state.editor.grid & ~painted
+    assert field.weight[painted].tolist() == [0.25] and (field.weight[others] == 0).all()
+    st.set_blend(state, 0, 0.0)
+    assert state.blends == {}
+    for suffix in (".npz", ".vox"):
+        out = tmp_path / f"painted{suffix}"
+        assert st.save_shape(state, out)
+        loaded = load_coarse(out, "building")
+        assert (loaded.labels[loaded.occupancy] == state.editor.labels[state.editor.grid]).all()
+    st.new_shape(state)
+    assert st.open_shape(state, tmp_path / "painted.vox")
+    assert state.editor.labels[painted].tolist() == [3]
+
+
+def test_labels_the_model_lacks_are_replaced_with_a_message(state, tmp_path):
+    grid = np.zeros((K, K, K), bool)
+    grid[4:8, 0:4, 4:8] = True
+    path = tmp_path / "colourful.vox"
+    save_coarse(path, CoarseShape(grid, np.full((K, K, K), 77, np.uint8)))
+    st.pick_style(state, 2)
+    assert st.open_shape(state, path)
+    assert (state.editor.labels[grid] == 2).all()
+    assert "colourful.vox" in state.messages[-1] and "style labels" in state.messages[-1]
 
 
 def test_a_failing_inference_shows_an_error_and_keeps_the_sculpt(tmp_path, monkeypatch):
@@ -115,7 +166,7 @@ def test_autosave_is_read_back_only_when_it_differs(state):
     other[0, 0, 0] = True
     save_coarse(state.autosave_path, CoarseShape(other))
     got = st.read_autosave(state)
-    assert np.array_equal(got, other)
+    assert np.array_equal(got.occupancy, other)
     st.restore_autosave(state, got)
     assert np.array_equal(state.editor.grid, other) and state.editor.dirty
     st.drop_autosave(state)

@@ -4,7 +4,8 @@ import numpy as np
 import pytest
 
 from app.camera import OrbitCamera
-from app.viewport import ADD_COLOR, BACKGROUND, Viewport
+from app.meshes import STYLE_TINTS, style_tints
+from app.viewport import ADD_COLOR, BACKGROUND, Viewport, brush_color
 from shaddr_core.shapes import Mesh
 
 moderngl = pytest.importorskip("moderngl")
@@ -56,16 +57,30 @@ def test_coarse_pane_draws_the_voxels_and_the_brush(gl):
     ctx, fbo, vp = gl
     cam = OrbitCamera.framing(K)
     vp.set_grid(_block())
-    vp.draw_coarse((0, 0, W, H), H, cam, "add")
+    vp.draw_coarse((0, 0, W, H), H, cam, brush_color("add", 0))
     img = _pixels(fbo)
     top = _at(img, cam, (8.3, 5, 8.3))
     assert top.min() > 100 and abs(top[0] - top[2]) < 60  # lit clay, not the background
     assert np.abs(img[2, 2] - np.array(BACKGROUND) * 255).max() < 3
     vp.set_brush([((8, 5, 8), (9, 6, 9))])
-    vp.draw_coarse((0, 0, W, H), H, cam, "add")
+    vp.draw_coarse((0, 0, W, H), H, cam, brush_color("add", 0))
     lit = _at(_pixels(fbo), cam, (8.5, 5.5, 8.5))
     assert lit[1] > lit[0] + 20 and lit[1] > lit[2]  # tinted green by the add highlight
     assert np.argmax(ADD_COLOR) == 1
+
+
+def test_coarse_voxels_show_their_style_by_a_tint(gl):
+    ctx, fbo, vp = gl
+    cam = OrbitCamera.framing(K)
+    grid = _block()
+    labels = np.zeros(grid.shape, np.uint8)
+    labels[:8] = 1  # style 0 is reddish, style 1 bluish
+    vp.set_grid(grid, style_tints(labels))
+    vp.draw_coarse((0, 0, W, H), H, cam, brush_color("paint", 1))
+    img = _pixels(fbo)
+    blue, red = _at(img, cam, (7.5, 5, 8.5)), _at(img, cam, (9.5, 5, 8.5))
+    assert blue[2] > blue[0] + 20 and red[0] > red[2] + 20
+    assert brush_color("paint", 1) == tuple(float(c) for c in STYLE_TINTS[1])
 
 
 def test_detail_pane_draws_the_mesh_and_follows_its_changes(gl):

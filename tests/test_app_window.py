@@ -310,7 +310,7 @@ def test_numpad_keys_change_the_style_and_the_colour_of_the_result(app):
     first = pane(app.screenshot(), detail)
     mark = app.mark()
     app.key("KP_Down")  # numpad 2 (NumLock off): the second style
-    m = app.wait_log(r"style: geometry 1, texture 1 \(request (\d+)\)", mark)
+    m = app.wait_log(r"style 1 for the whole shape \(request (\d+)\)", mark)
     app.wait_result(int(m.group(1)), mark)
     second = pane(app.screenshot(), detail)
     shape = np.abs(first - first[2, 2]).sum(axis=2) > 30  # the result, not the background
@@ -319,8 +319,34 @@ def test_numpad_keys_change_the_style_and_the_colour_of_the_result(app):
     assert colour_change > 4.0
     mark = app.mark()
     app.key("KP_End")  # numpad 1: back to the first style
-    m = app.wait_log(r"style: geometry 0, texture 0 \(request (\d+)\)", mark)
+    m = app.wait_log(r"style 0 for the whole shape \(request (\d+)\)", mark)
     app.wait_result(int(m.group(1)), mark)
+
+
+def test_paint_mode_paints_a_style_onto_the_sculpt(app):
+    coarse = layout(W, H, editing=True).coarse
+    before = pane(app.screenshot(), coarse)
+    mark = app.mark()
+    app.key("p")
+    app.wait_log("brush: paint styles", mark)
+    app.key("KP_Next")  # numpad 3 (NumLock off): the brush paints the third style
+    app.wait_log("paint style 2", mark)
+    app.key("w")
+    app.click(*top_face(16, 16))
+    m = app.wait_log(r"edit: \d+ voxels in (\(.*\))", mark)
+    assert m.group(1) == f"((15, {TOP - 3}, 15), (18, {TOP}, 18))"
+    deadline = time.monotonic() + 10
+    while time.monotonic() < deadline:  # the autosave holds the painted labels
+        shape = load_coarse(app.home / "autosave" / "building.npz")
+        if (shape.labels[15:18, TOP - 3:TOP, 15:18] == 2).all():
+            break
+        time.sleep(0.1)
+    assert np.array_equal(shape.occupancy, block())
+    assert (shape.labels[shape.occupancy] == 2).sum() == 27  # the 3^3 brush, nothing else
+    after = pane(app.screenshot(), coarse)
+    assert (np.abs(after - before).sum(axis=2) > 40).sum() > 200  # the tint of style 3
+    app.key("ctrl+z", "p", "q")
+    app.wait_log("brush: sculpt", mark)
 
 
 def test_space_switches_what_is_drawn_and_viewing_does_not_edit(app):

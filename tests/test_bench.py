@@ -21,7 +21,8 @@ from shaddr_core.train.presets import SMOKE
 
 @pytest.fixture(scope="module")
 def building_model(tmp_path_factory):
-    """A model file of the smoke preset for buildings, its occupancy ~1 inside the mask."""
+    """A model file of the smoke preset for buildings, its occupancy ~1 inside the mask; the
+    two styles differ in texture only."""
     path = tmp_path_factory.mktemp("model") / "model.pt"
     torch.manual_seed(0)
     geometry, texture = GeometryGenerator(SMOKE.geometry), TextureGenerator(SMOKE.texture)
@@ -33,7 +34,7 @@ def building_model(tmp_path_factory):
         "geometry_codes": {"table": torch.zeros(2, 8)}}}
     ckpt["phases"]["texture"] = {"step": 1, "models": {
         "texture_generator": texture.state_dict(),
-        "texture_codes": {"table": torch.zeros(2, 8)}}}
+        "texture_codes": {"table": torch.stack([torch.zeros(8), torch.full((8,), 4.0)])}}}
     atomic_save(model_from_checkpoint(ckpt), path)
     return path
 
@@ -101,7 +102,55 @@ def test_detailize_command_writes_a_mesh_and_a_style(building_model, tmp_path):
                  str(building_model)]) == 0
     style = load_style(style_out)
     assert style.occupancy.shape == (256, 256, 256)
-    assert style.meta["texture_style"] == 1 and style.meta["geometry_style"] == 0
+    assert style.meta["texture_styles"] == [1] and style.meta["geometry_styles"] == [0]
+
+
+def _wall_colors(path) -> tuple[np.ndarray, np.ndarray]:
+    """Mean colour of the +z wall's parts far left (x < 9) and far right (x >= 21) of the
+    label boundary at x = 15 (farther than the smoke model's halo)."""
+    style = load_style(path)
+    z = np.flatnonzero(style.occupancy.any(axis=(0, 1))).max()
+    wall = style.colors[:, :, z].astype(float)
+    solid = style.occupancy[:, :, z]
+    left, right = solid.copy(), solid.copy()
+    left[8 * 9:], right[:8 * 21] = False, False
+    return wall[left].mean(0), wall[right].mean(0)
+
+
+def test_detailize_command_styles_a_labelled_shape_per_voxel(building_model, tmp_path):
+    grid = np.zeros((32, 32, 32), bool)
+    grid[2:30, 0:8, 12:20] = True
+    labels = np.zeros((32, 32, 32), np.uint8)
+    labels[15:] = 1
+    source = tmp_path / "painted.npz"
+    save_coarse_npz(source, CoarseShape(grid, labels), "building")
+    out = tmp_path / "painted-out.npz"
+    args = ["detailize", str(source), "--category", "building", "--checkpoint",
+            str(building_model), "-o", str(out)]
+    assert main(args) == 0
+    left, right = _wall_colors(out)
+    assert np.abs(left - right).max() > 20  # the two labels' textures
+    assert load_style(out).meta["texture_styles"] == [0, 1]
+    assert main([*args, "--texture-style", "0"]) == 0
+    left0, right0 = _wall_colors(out)
+    np.testing.assert_allclose(right0, left0, atol=2)
+    np.testing.assert_allclose(left0, left, atol=2)
+    assert main([*args, "--blend-style", "1", "--blend", "1"]) == 0  # all fully style 1
+    left1, right1 = _wall_colors(out)
+    np.testing.assert_allclose(left1, right, atol=2)
+
+
+def test_labels_that_are_not_styles_are_a_clear_error(building_model, tmp_path, capsys):
+    from shaddr_core.formats.vox import write_vox
+
+    source = tmp_path / "colourful.vox"
+    write_vox(source, _house(), np.full((32, 32, 32), 78, np.uint8))
+    args = ["detailize", str(source), "--category", "building", "--checkpoint",
+            str(building_model), "-o", str(tmp_path / "x.glb")]
+    assert main(args) == 1
+    err = capsys.readouterr().err
+    assert "colourful.vox" in err and "style label 78" in err and "--style" in err
+    assert main([*args, "--style", "1"]) == 0
 
 
 def test_detailize_command_reports_bad_input_in_one_line(building_model, tmp_path, capsys):
@@ -115,7 +164,7 @@ def test_detailize_command_reports_bad_input_in_one_line(building_model, tmp_pat
     assert last.endswith("none.pt: no such file")
     assert main(["detailize", str(source), "--category", "building", "--style", "7", "-o",
                  str(tmp_path / "x.glb"), "--checkpoint", str(building_model)]) == 1
-    assert "geometry style" in capsys.readouterr().err
+    assert "style 7 does not exist" in capsys.readouterr().err
     assert main(["detailize", str(source), "--category", "building", "-o",
                  str(tmp_path / "x.stl"), "--checkpoint", str(building_model)]) == 1
     assert "x.stl" in capsys.readouterr().err

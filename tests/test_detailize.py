@@ -150,7 +150,7 @@ def _write_model(path, category: Category, n_styles: int = 3, texture: bool = Tr
 def test_from_checkpoint_loads_a_model_file(tmp_path):
     geometry = _write_model(tmp_path / "model.pt", CATEGORY)
     d = Detailizer.from_checkpoint(tmp_path, category="tiny", device="cpu")
-    assert d.style_names == ["style0", "style1", "style2"] and d.color_factor == 1
+    assert d.style_names == ["style0", "style1", "style2"] and d.color_factor == 2  # K/2
     for a, b in zip(d.geometry.parameters(), geometry.parameters(), strict=True):
         torch.testing.assert_close(a, b)
     assert d.detailize(_shape(), 2, 1).occupancy.shape == (8 * SIDE,) * 3
@@ -206,14 +206,14 @@ def test_edit_session_meshes_incrementally_and_matches_a_fresh_session():
     assert abs(len(fresh.mesh.faces) - len(result.mesh.faces)) <= 0.01 * len(fresh.mesh.faces)
 
 
-def test_new_styles_regenerate_everything_and_clear_the_old_shape():
+def test_new_styles_and_a_new_shape_leave_nothing_of_the_old_one():
     session = EditSession(_detailizer())
     big = np.ones((SIDE,) * 3, bool)
     session.run(Request(big, 0, 0, None, 0))
     small = np.zeros((SIDE,) * 3, bool)
     small[3:7, 0:4, 3:7] = True
     result = session.run(Request(small, 1, 1, ((0, 0, 0), (SIDE, SIDE, SIDE)), 1))
-    assert result.timings["incremental"] == 0  # another style: a full pass
+    assert result.timings["incremental"] == 1  # the whole field changed: all redone
     # nothing is left of the big shape: all vertices lie in the small one's mask
     assert len(result.mesh.faces) > 0
     xz = result.mesh.vertices[:, [0, 2]]

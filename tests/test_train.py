@@ -24,6 +24,7 @@ from shaddr_core.shapes import CoarseShape, StyleShape
 from shaddr_core.train.checkpoint import atomic_save, load_checkpoint, load_model
 from shaddr_core.train.data import CropSampler, prepare_style, share
 from shaddr_core.train.presets import PRESETS, TrainPreset
+from shaddr_core.train.texture import upsample2
 from shaddr_core.train.trainer import load_contents, train_command
 
 REPO = Path(__file__).resolve().parent.parent
@@ -102,7 +103,7 @@ def _texture_recon(geo, gcodes, tex, tcodes, crops) -> float:
     with torch.no_grad():
         for c in crops:
             g = geo(c.coarse, gcodes[c.style])["fine"]
-            rgb = tex(c.coarse, gcodes[c.style], tcodes[c.style])["fine"]
+            rgb = upsample2(tex(c.coarse, gcodes[c.style], tcodes[c.style])["half"])
             for v in views_for(False):
                 total += float(reconstruction_loss(render(g, rgb, v).rgb,
                                                    render(c.target_fine, c.colors, v).rgb))
@@ -139,6 +140,27 @@ def test_smoke_run_of_both_phases_reduces_reconstruction(data, tmp_path, one_thr
     after = _texture_recon(model.geometry, model.geometry_codes, model.texture,
                            model.texture_codes, crops)
     assert after < 0.7 * before
+
+
+def test_single_resolution_ablation_trains_without_the_half_output(data, tmp_path, one_thread):
+    from dataclasses import replace
+
+    from shaddr_core.train.trainer import TrainJob, train
+
+    preset = replace(PRESETS["smoke"], multiresolution=False, geometry_steps=6,
+                     texture_steps=2)
+    job = TrainJob(get_category("building"), preset, "all", tmp_path / "run",
+                   data / "content", data / "styles")
+    train(job)
+    rows = (tmp_path / "run" / "losses_geometry.csv").read_text().splitlines()
+    header = rows[0].split(",")
+    halves = [r.split(",")[header.index("recon_half")] for r in rows[1:]]
+    assert len(halves) == 6 and all(h == "nan" for h in halves)
+    model = load_model(tmp_path / "run" / "model.pt")
+    assert "to_half" not in model.geometry.outputs and model.texture is not None
+    ckpt = load_checkpoint(tmp_path / "run" / "checkpoint.pt")
+    d_keys = ckpt["phases"]["geometry"]["training"]["discriminators"].keys()
+    assert d_keys and not any(k.startswith("coarser.") for k in d_keys)
 
 
 def _all_tensors_equal(a, b) -> bool:

@@ -6,6 +6,7 @@ Layout (the paper's, widths and depths from ``GeneratorConfig``):
       backbone: Conv3d k3 (dilation d_i) + code bias + LeakyReLU, at coarse resolution
       head, 3 stages: ConvTranspose3d k4 s2 + bias + LeakyReLU, then Conv3d k3 + bias + LeakyReLU
         after stage 2 (x4) an optional output conv -> "half"; after stage 3 (x8) -> "fine"
+      (a 2-stage head ends at x4 and has only the "half" output: colours at K/2 on CPU)
 
 Every convolution is valid (no padding), so an output voxel depends only on the input inside
 its receptive field, never on where the crop starts. The *crop plan* drops a few voxels after
@@ -44,15 +45,16 @@ class GeneratorConfig:
     dilations: tuple[int, ...] = (1, 2, 2, 1, 1)
     """Dilation of each backbone conv; their sum is the backbone's halo in coarse voxels."""
     head_channels: tuple[tuple[int, ...], ...] = ((256, 128), (64, 64), (32, 32))
-    """Per x2 stage: the transposed conv's channels, then one entry per k3 conv after it."""
+    """Per x2 stage: the transposed conv's channels, then one entry per k3 conv after it.
+    Three stages end at x8 ("fine"); two end at x4 ("half" only)."""
     out_width: int = 8
     """Channels the output convs compute before slicing (8 avoids a slow CPU kernel)."""
 
     def __post_init__(self) -> None:
         if len(self.backbone_channels) != len(self.dilations) or not self.dilations:
             raise ValueError("backbone_channels and dilations must be non-empty, equal length")
-        if len(self.head_channels) != 3 or any(len(s) < 2 for s in self.head_channels):
-            raise ValueError("head_channels: 3 stages, each a transposed conv + >= 1 conv")
+        if len(self.head_channels) not in (2, 3) or any(len(s) < 2 for s in self.head_channels):
+            raise ValueError("head_channels: 2 or 3 stages, each a transposed conv + >= 1 conv")
 
     @classmethod
     def from_dict(cls, d: dict) -> GeneratorConfig:
@@ -81,13 +83,16 @@ class ValidGenerator(nn.Module):
     """Coarse crop padded by ``halo`` -> aligned outputs at x8 (and x4); see the module doc.
 
     out_channels : channels of the "fine" (and "half") output.
-    half_output : also produce the x4 output (geometry).
+    half_output : also produce the x4 output (geometry); a 2-stage head has only that one.
     """
 
     def __init__(self, cfg: GeneratorConfig, out_channels: int, half_output: bool) -> None:
         super().__init__()
         if out_channels > cfg.out_width:
             raise ValueError(f"out_channels {out_channels} > out_width {cfg.out_width}")
+        stages = len(cfg.head_channels)
+        if stages == 2:
+            half_output = True
         self.cfg = cfg
         self.out_channels = out_channels
         self.backbone_layers = nn.ModuleList()
@@ -106,9 +111,12 @@ class ValidGenerator(nn.Module):
             head_scales += [2 ** (stage + 1)] * len(chans)
         # Output convs by output name ("half" cannot be a module attribute name).
         self.outputs = nn.ModuleDict()
-        self.outputs["to_fine"] = nn.Conv3d(cfg.head_channels[2][-1], cfg.out_width, 3)
+        if stages == 3:
+            self.outputs["to_fine"] = nn.Conv3d(cfg.head_channels[2][-1], cfg.out_width, 3)
         if half_output:
             self.outputs["to_half"] = nn.Conv3d(cfg.head_channels[1][-1], cfg.out_width, 3)
+        self.output_name = "fine" if stages == 3 else "half"
+        """The finest output: "fine" (x8) or, for a 2-stage head, "half" (x4)."""
         self._plan(head_scales, half_output)
 
     # ----- crop plan -------------------------------------------------------------------------
@@ -123,7 +131,8 @@ class ValidGenerator(nn.Module):
             p.growth = layer.growth(scale_in)
             scale_in = p.scale
         last_of_stage2 = len(self.backbone_layers) + sum(len(s) for s in self.cfg.head_channels[:2])
-        chain[-1].taps.append("fine")
+        if len(self.cfg.head_channels) == 3:
+            chain[-1].taps.append("fine")
         if half_output:
             chain[last_of_stage2 - 1].taps.append("half")
         tap_scale = {"fine": 8, "half": 4}
@@ -187,9 +196,11 @@ class ValidGenerator(nn.Module):
             x = crop3d(x, p.crop)
         return x
 
-    def head(self, feat: torch.Tensor, code: torch.Tensor) -> dict[str, torch.Tensor]:
+    def head(self, feat: torch.Tensor, code: torch.Tensor,
+             outputs: tuple[str, ...] | None = None) -> dict[str, torch.Tensor]:
         """feat : (B, C, m0 + 2e, ...) backbone features, e = ``head_halo``; code : (B, 8) or a
-        (B, 8, *feat.shape[2:]) field aligned with ``feat``.
+        (B, 8, *feat.shape[2:]) field aligned with ``feat``; outputs : the ones to compute
+        (default all).
 
         Returns {"fine": (B, out_channels, 8 m0, ...), "half": (B, out_channels, 4 m0, ...)}
         after the soft clamp, before any mask.
@@ -201,6 +212,8 @@ class ValidGenerator(nn.Module):
             x = F.leaky_relu(layer(x, code, p.scale, p.offset), LEAK, inplace=True)
             x = crop3d(x, p.crop)
             for t in p.taps:
+                if outputs is not None and t not in outputs:
+                    continue
                 # out_width (8) channels computed, the first out_channels kept
                 y = self.outputs["to_" + t](x)[:, : self.out_channels]
                 out[t] = soft_clamp(crop3d(y, self.tap_crop[t]))

@@ -27,6 +27,8 @@ def output_mask(coarse: torch.Tensor, halo: int, scale: int) -> torch.Tensor:
 class GeometryGenerator(ValidGenerator):
     """``forward(coarse, code)`` -> {"fine": (B, 1, 8n..), "half": (B, 1, 4n..)}, masked.
 
+    ``half_output=False``: no "half" output (the single-resolution ablation, DECOR-GAN-up).
+
     coarse : (B, 1, n0 + 2h, n1 + 2h, n2 + 2h) float occupancy (0/1), h = ``halo``; voxels
         outside the shape's grid are 0.
     code : (B, 8) geometry code, or a (B, 8, *coarse.shape[2:]) field aligned with ``coarse``.
@@ -34,11 +36,15 @@ class GeometryGenerator(ValidGenerator):
     ``h + i`` maps to "fine" voxels [8i, 8i + 8) and "half" voxels [4i, 4i + 4).
     """
 
-    def __init__(self, cfg: GeneratorConfig) -> None:
-        super().__init__(cfg, out_channels=1, half_output=True)
+    def __init__(self, cfg: GeneratorConfig, half_output: bool = True) -> None:
+        if len(cfg.head_channels) != 3:
+            raise ValueError("a geometry generator needs a 3-stage head (outputs at x4 and x8)")
+        super().__init__(cfg, out_channels=1, half_output=half_output)
 
-    def forward(self, coarse: torch.Tensor, code: torch.Tensor) -> dict[str, torch.Tensor]:
+    def forward(self, coarse: torch.Tensor, code: torch.Tensor,
+                outputs: tuple[str, ...] | None = None) -> dict[str, torch.Tensor]:
+        """``outputs``: the ones to compute (default all; inference needs only "fine")."""
         self.check_input(coarse)
-        out = self.head(self.backbone(coarse, code), self.head_code(code))
+        out = self.head(self.backbone(coarse, code), self.head_code(code), outputs)
         return {k: v * output_mask(coarse, self.halo, self.tap_scale[k]).to(v.dtype)
                 for k, v in out.items()}

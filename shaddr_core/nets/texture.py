@@ -1,4 +1,4 @@
-"""The texture generator: coarse occupancy + geometry and texture codes -> RGB at x8."""
+"""The texture generator: coarse occupancy + geometry and texture codes -> RGB at x8 (or x4)."""
 
 from __future__ import annotations
 
@@ -8,7 +8,8 @@ from shaddr_core.nets.generator import GeneratorConfig, ValidGenerator
 
 
 class TextureGenerator(ValidGenerator):
-    """``forward(coarse, geometry_code, texture_code)`` -> {"fine": (B, 3, 8n..)}, RGB in ~[0, 1].
+    """``forward(coarse, geometry_code, texture_code)`` -> {"fine": (B, 3, 8n..)}, RGB in ~[0, 1]
+    (a 2-stage head: {"half": (B, 3, 4n..)}, one colour per 2^3 fine voxels; ``output_name``).
 
     The backbone is biased by the (detached) geometry code, the head by the texture code; both
     may be (B, 8) vectors or fields aligned with ``coarse`` (see ``GeometryGenerator``). Not

@@ -137,7 +137,7 @@ def load_model(path: Path) -> Model:
         preset = TrainPreset.from_dict(obj["preset"])
         category = Category(**obj["category"])
         models = obj["models"]
-        geometry = GeometryGenerator(preset.geometry)
+        geometry = GeometryGenerator(preset.geometry, preset.multiresolution)
         geometry.load_state_dict(models["geometry_generator"])
         geometry_codes = models["geometry_codes"]["table"]
         texture = texture_codes = None

@@ -1,5 +1,7 @@
 """The geometry phase: generator + geometry codes against a K and a K/2 discriminator.
 
+(The single-resolution ablation, ``TrainPreset.multiresolution`` False, drops every K/2 term.)
+
 One iteration: a discriminator step (a style crop as real, a content crop detailized in that
 style as fake), a generator step (masked LSGAN: K + gamma * K/2, each global + alpha * style),
 then reconstruction steps (a style's own coarse crop and code must give back its smoothed
@@ -21,15 +23,18 @@ from shaddr_core.train.presets import TrainPreset
 
 
 class GeometryDiscriminators(nn.Module):
-    """The K and K/2 discriminators as one module: forward(fine, half) -> (d_fine, d_half)."""
+    """The K and K/2 discriminators as one module: forward(fine, half) -> (d_fine, d_half);
+    without the K/2 one (single resolution) d_half is None."""
 
     def __init__(self, preset: TrainPreset, n_styles: int) -> None:
         super().__init__()
         self.fine = geometry_discriminator(preset.geometry_discriminator, n_styles)
-        self.coarser = geometry_discriminator(preset.geometry_discriminator, n_styles)
+        self.coarser = (geometry_discriminator(preset.geometry_discriminator, n_styles)
+                        if preset.multiresolution else None)
 
-    def forward(self, fine: torch.Tensor, half: torch.Tensor) -> tuple[torch.Tensor, ...]:
-        return self.fine(fine), self.coarser(half)
+    def forward(self, fine: torch.Tensor, half: torch.Tensor | None
+                ) -> tuple[torch.Tensor, torch.Tensor | None]:
+        return self.fine(fine), None if self.coarser is None else self.coarser(half)
 
 
 class GeometryPhase(Phase):
@@ -40,7 +45,7 @@ class GeometryPhase(Phase):
                  d: ddp.Dist) -> None:
         super().__init__(preset, d)
         self.category = category
-        self.build(GeometryGenerator(preset.geometry), n_styles,
+        self.build(GeometryGenerator(preset.geometry, preset.multiresolution), n_styles,
                    self.prepare(GeometryDiscriminators(preset, n_styles)))
 
     @property
@@ -57,37 +62,46 @@ class GeometryPhase(Phase):
         self.opt_d.zero_grad(set_to_none=True)
         with ddp.no_sync(self.dis_ddp):  # accumulate the real half locally
             with self.autocast():
-                rf, rh = self.dis_ddp(real.target_fine, real.target_half)
+                rf, rh = self.dis_ddp(real.target_fine, self._half(real.target_half))
             loss_real = self._d_terms(rf, rh, real, real.style, real=True)
             loss_real.backward()
         with self.autocast():
-            ff, fh = self.dis_ddp(fake["fine"], fake["half"])
+            ff, fh = self.dis_ddp(fake["fine"], fake.get("half"))
         loss_fake = self._d_terms(ff, fh, fake_in, real.style, real=False)
         loss_fake.backward()  # synchronises the gradients of both halves
         self.opt_d.step()
         return float((loss_real + loss_fake).detach())
 
+    def _half(self, target: torch.Tensor) -> torch.Tensor | None:
+        return target if self.preset.multiresolution else None
+
     @staticmethod
-    def _d_terms(d_fine: torch.Tensor, d_half: torch.Tensor, crop: Crop, style: torch.Tensor,
-                 real: bool) -> torch.Tensor:
+    def _d_terms(d_fine: torch.Tensor, d_half: torch.Tensor | None, crop: Crop,
+                 style: torch.Tensor, real: bool) -> torch.Tensor:
         """The real (or the fake) side of L_D at both resolutions."""
-        return (discriminator_loss(d_fine.float(), style, crop.mask_fine, real)
-                + discriminator_loss(d_half.float(), style, crop.mask_half, real))
+        loss = discriminator_loss(d_fine.float(), style, crop.mask_fine, real)
+        if d_half is not None:
+            loss = loss + discriminator_loss(d_half.float(), style, crop.mask_half, real)
+        return loss
 
     def _g_step(self, real: Crop, fake_in: Crop) -> float:
         fake = self._fake(self.model_ddp, fake_in, real.style)
         with frozen(self.dis), self.autocast():
-            df, dh = self.dis(fake["fine"], fake["half"])  # plain module: no DDP sync for D
+            df, dh = self.dis(fake["fine"], fake.get("half"))  # plain module: no DDP sync
         alpha = self.category.alpha_geometry
-        loss = (generator_gan_loss(df.float(), real.style, fake_in.mask_fine, alpha)
-                + self.category.gamma
-                * generator_gan_loss(dh.float(), real.style, fake_in.mask_half, alpha))
+        loss = generator_gan_loss(df.float(), real.style, fake_in.mask_fine, alpha)
+        if dh is not None:
+            loss = loss + self.category.gamma * generator_gan_loss(
+                dh.float(), real.style, fake_in.mask_half, alpha)
         self.update(self.opt_g, loss)
         return float(loss.detach())
 
     def _recon_step(self, crop: Crop) -> tuple[float, float]:
         out = self._fake(self.model_ddp, crop, crop.style)
         fine = reconstruction_loss(out["fine"].float(), crop.target_fine)
+        if "half" not in out:
+            self.update(self.opt_g, self.category.beta * fine)
+            return float(fine.detach()), float("nan")
         half = reconstruction_loss(out["half"].float(), crop.target_half)
         self.update(self.opt_g, self.category.beta * (fine + half))
         return float(fine.detach()), float(half.detach())

@@ -24,6 +24,9 @@ class TrainPreset:
     """The two 3D discriminators (K and K/2)."""
     texture_discriminator: DiscriminatorConfig = field(default_factory=DiscriminatorConfig)
     """The 2D discriminators, one per view."""
+    multiresolution: bool = True
+    """False: the single-resolution ablation ("DECOR-GAN-up" in the paper): the geometry
+    generator has no K/2 output, so no K/2 discriminator or reconstruction term either."""
     crop: int | None = None
     """Side of the random coarse crops that contain surface; None = whole shapes (their
     bounding box plus ``crop_margin``)."""
@@ -98,21 +101,30 @@ PAPER = TrainPreset(
     preview_every=2000,
 )
 
-_CPU_GENERATOR = GeneratorConfig(
-    # A 3-layer dilation-1 backbone: influence radius ~5 coarse voxels (halo 6), which keeps
-    # incremental edits cheap; 16 channels at the finest level (facts.md section 3).
-    backbone_channels=(32, 64, 128),
-    dilations=(1, 1, 1),
-    head_channels=((64, 32), (32, 16), (16, 16)),
+_CPU_GEOMETRY = GeneratorConfig(
+    # A 2-layer dilation-1 backbone (influence radius 5 coarse voxels: cheap incremental
+    # edits) and 8 channels at the finest level, where a 256^3 pass spends most of its time.
+    backbone_channels=(32, 128),
+    dilations=(1, 1),
+    head_channels=((64, 32), (32, 16), (8, 8)),
+)
+
+_CPU_TEXTURE = GeneratorConfig(
+    # Colours at K/2 (a 2-stage head): one colour per 2^3 fine voxels, as the renderer and the
+    # mesh colours upsample them.
+    backbone_channels=(32, 128),
+    dilations=(1, 1),
+    head_channels=((32, 32), (16, 16)),
 )
 
 CPU = TrainPreset(
     name="cpu",
-    # Trains on 2 CPU cores in hours: narrow generators, d = 8 discriminators capped at 32
-    # channels, 6^3 coarse crops (48^3 fine) with surface, bf16, a reconstruction warm-up and
-    # Adam 2e-4 / (0.5, 0.999) (the suggestions of facts.md section 3).
-    geometry=_CPU_GENERATOR,
-    texture=_CPU_GENERATOR,
+    # Trains on 2 CPU cores in hours and runs a 256^3 shape in under a second on them: narrow
+    # generators, d = 8 discriminators capped at 32 channels, 6^3 coarse crops (48^3 fine)
+    # with surface, bf16, a reconstruction warm-up and Adam 2e-4 / (0.5, 0.999) (the
+    # suggestions of facts.md section 3).
+    geometry=_CPU_GEOMETRY,
+    texture=_CPU_TEXTURE,
     geometry_discriminator=DiscriminatorConfig(width=8, max_channels=32),
     texture_discriminator=DiscriminatorConfig(width=16, max_channels=64),
     crop=6,
@@ -129,6 +141,13 @@ CPU = TrainPreset(
     preview_every=1000,
 )
 
+CPU_SINGLE = replace(
+    CPU,
+    # The paper's single-resolution ablation ("DECOR-GAN-up") with the CPU preset's budget.
+    name="cpu-single",
+    multiresolution=False,
+)
+
 _SMOKE_GENERATOR = GeneratorConfig(
     backbone_channels=(8,), dilations=(1,), head_channels=((8, 8), (8, 8), (4, 4))
 )
@@ -137,12 +156,12 @@ SMOKE = TrainPreset(
     name="smoke",
     # For tests: tiny networks, 5^3 crops (the smallest the K/2 discriminator mask allows).
     geometry=_SMOKE_GENERATOR,
-    texture=_SMOKE_GENERATOR,
+    texture=replace(_SMOKE_GENERATOR, head_channels=((8, 8), (8, 8))),
     geometry_discriminator=DiscriminatorConfig(width=4, max_channels=8),
     texture_discriminator=DiscriminatorConfig(width=4, max_channels=8),
     crop=5,
     geometry_steps=20,
-    texture_steps=10,
+    texture_steps=16,
     recon_steps=2,
     recon_steps_after=1,
     recon_switch=10,
@@ -155,7 +174,7 @@ SMOKE = TrainPreset(
     preview_styles=2,
 )
 
-PRESETS: dict[str, TrainPreset] = {p.name: p for p in (PAPER, CPU, SMOKE)}
+PRESETS: dict[str, TrainPreset] = {p.name: p for p in (PAPER, CPU, CPU_SINGLE, SMOKE)}
 
 
 def get_preset(name: str, **overrides) -> TrainPreset:

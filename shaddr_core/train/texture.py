@@ -36,6 +36,13 @@ class ViewDiscriminators(nn.Module):
         return {v: self.nets[v](x) for v, x in images.items()}
 
 
+def upsample2(x: torch.Tensor) -> torch.Tensor:
+    """Nearest x2 upsampling of (B, C, D, H, W)."""
+    for dim in (2, 3, 4):
+        x = x.repeat_interleave(2, dim=dim)
+    return x
+
+
 def _inner(x: torch.Tensor, c: int) -> torch.Tensor:
     """Drop ``c`` voxels per side (a crop padded for the wider of two generators)."""
     return x if c == 0 else x[:, :, c:-c, c:-c, c:-c]
@@ -66,7 +73,7 @@ class TexturePhase(Phase):
         super().__init__(preset, d)
         self.category = category
         self.views = views_for(category.symmetric)
-        self.geometry = GeometryGenerator(preset.geometry)
+        self.geometry = GeometryGenerator(preset.geometry, preset.multiresolution)
         self.geometry.load_state_dict(geometry_models["geometry_generator"])
         self.geometry_codes = StyleCodes(n_styles)
         self.geometry_codes.load_state_dict(geometry_models["geometry_codes"])
@@ -89,7 +96,10 @@ class TexturePhase(Phase):
             with torch.no_grad():
                 geo = self.geometry(_inner(coarse, self.halo - self.geometry.halo), gcode)
             rgb = model(_inner(coarse, self.halo - self.generator.halo), style, gcode)
-        return geo["fine"].float(), rgb["fine"].float()
+        rgb = rgb[self.generator.output_name].float()
+        if self.generator.output_name == "half":  # colours at K/2: each covers 2^3 voxels
+            rgb = upsample2(rgb)
+        return geo["fine"].float(), rgb
 
     def _images(self, geometry: torch.Tensor, colors: torch.Tensor) -> dict[str, torch.Tensor]:
         """Per view the discriminator input: RGB + alpha (B, 4, H, W)."""
