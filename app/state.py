@@ -316,12 +316,20 @@ def read_shape(state: AppState, path: Path) -> CoarseShape | None:
     return CoarseShape(shape.occupancy, labels)
 
 
+def dominant_style(shape: CoarseShape) -> int:
+    """The style label of most of a shape's voxels (0 for an empty one): the brush's style
+    after opening it."""
+    counts = np.bincount(shape.labels[shape.occupancy], minlength=1)
+    return int(np.argmax(counts))
+
+
 def open_shape(state: AppState, path: Path, as_document: bool = True) -> bool:
     """Replace the sculpt by a file's (undoable); False, with a message, if it cannot be read."""
     shape = read_shape(state, path)
     if shape is None:
         return False
     state.editor.replace(shape.occupancy, shape.labels)
+    state.editor.style = dominant_style(shape)
     state.editor.mark_saved()
     state.document = path if as_document else None
     state.grid_changed = True

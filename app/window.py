@@ -104,6 +104,7 @@ def _initial_state(opts: Options, worker: InferenceWorker,
         if shape is not None:
             editor.grid[...] = shape.occupancy
             editor.labels[...] = shape.labels
+            editor.style = st.dominant_style(shape)
             editor.mark_saved()
             state.document = opts.open_file
     dialogs.restore = st.read_autosave(state)

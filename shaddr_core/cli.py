@@ -265,7 +265,29 @@ def build_parser() -> argparse.ArgumentParser:
     _add_detailize(sub)
     _add_bench(sub)
     _add_evaluate(sub)
+    _add_gallery(sub)
     return parser
+
+
+def _add_gallery(sub) -> None:
+    def run(args: argparse.Namespace) -> None:
+        from shaddr_core.gallery import gallery
+
+        path = gallery(args.category, args.output, args.checkpoint, args.content, args.shapes,
+                       args.size)
+        print(f"wrote {path}")
+
+    p = sub.add_parser("gallery", help="a PNG grid of detailized test shapes (rows) in every "
+                                       "style (columns)")
+    p.add_argument("--category", required=True, choices=sorted(CATEGORIES))
+    p.add_argument("-o", "--output", type=Path, required=True, help="PNG to write")
+    p.add_argument("--checkpoint", type=Path, default=None,
+                   help="model file or folder (default: the bundled checkpoints/<category>)")
+    p.add_argument("--content", type=Path, default=None,
+                   help="prepared data folder (default: the user folder's)")
+    p.add_argument("--shapes", type=int, default=4, help="test shapes, one per row (default 4)")
+    p.add_argument("--size", type=int, default=256, help="pixels per cell (default 256)")
+    p.set_defaults(func=run)
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -203,13 +203,12 @@ class Detailizer:
                          for a, b in zip(lo, hi, strict=True)))
         box = tuple(slice(max(a - self.halo, 0), min(b + self.halo, k))
                     for a, b in zip(lo, hi, strict=True))
-        same = styles.uniform_styles(box)
         out = []
         for table, first, second in ((self.geometry_codes, "geometry", "geometry_blend"),
                                      (self.texture_codes, "texture", "texture_blend")):
+            same = styles.uniform_styles(box, (first, second, "weight"))
             if same is not None:
-                g, t, gb, tb, w = same
-                a, b = (g, gb) if first == "geometry" else (t, tb)
+                a, b, w = same
                 out.append(((1 - w) * table[a] + w * table[b])[None])
                 continue
             a = torch.from_numpy(getattr(styles, first)[index].astype(np.int64))

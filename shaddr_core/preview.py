@@ -20,7 +20,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
-from PIL import Image
+from PIL import Image, ImageDraw
 
 from shaddr_core.errors import GridError, ShaddrError, VoxelFileError
 from shaddr_core.shapes import CoarseShape, Mesh, StyleShape, check_grid
@@ -449,6 +449,23 @@ def render_coarse(shape: CoarseShape, size: tuple[int, int] = (512, 512),
                   view: View = DEFAULT_VIEW) -> np.ndarray:
     """A picture of a coarse shape, voxel edges drawn: (height, width, 3) uint8."""
     return render_voxels(shape.occupancy, None, size, view)
+
+
+def contact_sheet(images: list[np.ndarray], titles: list[str], columns: int = 4,
+                  tile: int = 384) -> Image.Image:
+    """The pictures, scaled to ``tile`` pixels wide, in a grid with a title under each."""
+    images = [np.asarray(Image.fromarray(im).resize(
+        (tile, round(im.shape[0] * tile / im.shape[1])), Image.LANCZOS)) for im in images]
+    h, w = images[0].shape[:2]
+    label = 28
+    rows = -(-len(images) // columns)
+    sheet = Image.new("RGB", (columns * w, rows * (h + label)), (255, 255, 255))
+    draw = ImageDraw.Draw(sheet)
+    for i, (img, title) in enumerate(zip(images, titles, strict=True)):
+        x, y = (i % columns) * w, (i // columns) * (h + label)
+        sheet.paste(Image.fromarray(img), (x, y))
+        draw.text((x + 10, y + h + 6), title, fill=(30, 30, 30))
+    return sheet
 
 
 def save_png(image: np.ndarray, path: Path) -> Path:

@@ -112,11 +112,12 @@ class StyleField:
             out |= getattr(self, name) != getattr(other, name)
         return out
 
-    def uniform_styles(self, box: tuple[slice, slice, slice]) -> tuple | None:
-        """(geometry, texture, geometry_blend, texture_blend, weight) if every voxel in
-        ``box`` has the same ones, else None."""
+    def uniform_styles(self, box: tuple[slice, slice, slice],
+                       names: tuple[str, ...] = FIELDS) -> tuple | None:
+        """The values of the fields ``names`` (default all) if every voxel in ``box`` has the
+        same ones, else None."""
         values = []
-        for name in FIELDS:
+        for name in names:
             part = getattr(self, name)[box]
             first = part.flat[0]
             if not np.all(part == first):

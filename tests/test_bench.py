@@ -168,3 +168,20 @@ def test_detailize_command_reports_bad_input_in_one_line(building_model, tmp_pat
     assert main(["detailize", str(source), "--category", "building", "-o",
                  str(tmp_path / "x.stl"), "--checkpoint", str(building_model)]) == 1
     assert "x.stl" in capsys.readouterr().err
+
+
+def test_gallery_is_a_grid_of_inputs_by_styles(building_model, tmp_path, monkeypatch):
+    from PIL import Image
+
+    from shaddr_core import evaluate
+    from shaddr_core.gallery import gallery
+
+    shapes = [evaluate.EvalShape(i, _house(), None) for i in (3, 7)]
+    monkeypatch.setattr(evaluate, "load_test_shapes", lambda folder, category, limit: shapes)
+    out = gallery("building", tmp_path / "grid.png", building_model, tmp_path, 2, size=96)
+    image = np.asarray(Image.open(out).convert("RGB")).astype(int)
+    assert image.shape == (3 * (96 + 28), 3 * 96, 3)  # a header row + 2 inputs, 1 + 2 styles
+    row = slice(96 + 28, 2 * 96 + 28)
+    cell_a, cell_b = image[row, 96:192], image[row, 192:288]
+    assert np.abs(cell_a - cell_b).sum(axis=2).max() > 60  # the styles' textures differ
+    assert (np.abs(cell_a - cell_a[2, 2]).sum(axis=2) > 30).mean() > 0.05  # a shape is drawn

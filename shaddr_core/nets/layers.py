@@ -32,7 +32,8 @@ def crop3d(x: torch.Tensor, c: int) -> torch.Tensor:
 
 
 def code_bias(
-    linear: nn.Linear, code: torch.Tensor, scale: int, offset: int, size: tuple[int, int, int]
+    linear: nn.Linear, code: torch.Tensor, scale: int, offset: int, size: tuple[int, int, int],
+    dtype: torch.dtype | None = None,
 ) -> torch.Tensor:
     """The per-channel bias ``W z`` of one layer, shaped to broadcast onto its output.
 
@@ -41,22 +42,27 @@ def code_bias(
     scale : the layer's resolution over the coarse one (1, 2, 4 or 8).
     offset : the layer output's first voxel in fine units (a multiple of ``8 // scale``).
     size : the layer output's spatial size in its own voxels.
-    Returns (B, C, 1, 1, 1) for a vector, (B, C, *size) for a field (nearest upsampling).
+    dtype : the output's (the layer's activations')
+    Returns (B, C, 1, 1, 1) for a vector, (B, C, *size) for a field (nearest upsampling, laid
+    out channels-last like the activations it is added to).
     """
     if code.dim() == 2:  # (B, 8)
-        return linear(code)[:, :, None, None, None]
-    # (B, 8, D, H, W) -> (B, C, D, H, W) at coarse resolution, then nearest-upsample the part
-    # covering this layer's output to its own resolution.
-    bias = F.conv3d(code, linear.weight[:, :, None, None, None])
+        return linear(code)[:, :, None, None, None].to(dtype)
+    # (B, 8, D, H, W) -> (B, C, D, H, W) at coarse resolution; cut the coarse voxels covering
+    # this layer's output, upsample them in one copy, cut the output's own voxels.
+    bias = F.conv3d(code, linear.weight[:, :, None, None, None]).to(dtype)
     start = offset // (8 // scale)  # first output voxel, in this layer's voxels
-    for dim, n in zip((2, 3, 4), size, strict=True):
-        c0 = start // scale
-        c1 = (start + n - 1) // scale + 1
-        part = bias.narrow(dim, c0, c1 - c0)
-        if scale > 1:
-            part = part.repeat_interleave(scale, dim=dim)
-        bias = part.narrow(dim, start - c0 * scale, n)
-    return bias
+    first = [start // scale] * 3
+    last = [(start + n - 1) // scale + 1 for n in size]
+    part = bias[:, :, first[0]:last[0], first[1]:last[1], first[2]:last[2]]
+    part = part.permute(0, 2, 3, 4, 1)  # (B, d, h, w, C)
+    if scale > 1:
+        b, d, h, w, c = part.shape
+        part = part[:, :, None, :, None, :, None, :].expand(b, d, scale, h, scale, w, scale, c)
+        part = part.reshape(b, d * scale, h * scale, w * scale, c)
+    s = start - first[0] * scale
+    part = part[:, s:s + size[0], s:s + size[1], s:s + size[2]]
+    return part.permute(0, 4, 1, 2, 3)
 
 
 class BiasedConv(nn.Module):
@@ -116,4 +122,4 @@ class BiasedConv(nn.Module):
                 bias = self.conv.bias + self.code(code.to(self.code.weight.dtype))[0]
             return self._conv(x, bias)
         y = self._conv(x, self.conv.bias)
-        return y + code_bias(self.code, code, scale, offset, tuple(y.shape[2:])).to(y.dtype)
+        return y.add_(code_bias(self.code, code, scale, offset, tuple(y.shape[2:]), y.dtype))

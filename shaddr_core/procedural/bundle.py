@@ -15,7 +15,7 @@ import logging
 from pathlib import Path
 
 import numpy as np
-from PIL import Image, ImageDraw
+from PIL import Image
 from tqdm import tqdm
 
 from shaddr_core import content, paths
@@ -49,23 +49,6 @@ def _render(style) -> np.ndarray | None:
         return None
 
 
-def contact_sheet(images: list[np.ndarray], titles: list[str], columns: int = 4,
-                  tile: int = 384) -> Image.Image:
-    """The pictures, scaled to ``tile`` pixels wide, in a grid with a title under each."""
-    images = [np.asarray(Image.fromarray(im).resize(
-        (tile, round(im.shape[0] * tile / im.shape[1])), Image.LANCZOS)) for im in images]
-    h, w = images[0].shape[:2]
-    label = 28
-    rows = -(-len(images) // columns)
-    sheet = Image.new("RGB", (columns * w, rows * (h + label)), (255, 255, 255))
-    draw = ImageDraw.Draw(sheet)
-    for i, (img, title) in enumerate(zip(images, titles, strict=True)):
-        x, y = (i % columns) * w, (i // columns) * (h + label)
-        sheet.paste(Image.fromarray(img), (x, y))
-        draw.text((x + 10, y + h + 6), title, fill=(30, 30, 30))
-    return sheet
-
-
 def build_styles(folder: Path, resolution: int = 256) -> list[Path]:
     """Build and save the 8 bundled style shapes with previews, contact sheet and index."""
     folder.mkdir(parents=True, exist_ok=True)
@@ -83,7 +66,10 @@ def build_styles(folder: Path, resolution: int = 256) -> list[Path]:
                         "file": path.name, "preview": f"{name}.png",
                         "template": f"{TEMPLATE_NAMES[name]}.npz"})
     if len(images) == len(STYLES):
-        contact_sheet(images, [e["title"] for e in entries]).save(folder / "contact_sheet.png")
+        from shaddr_core.preview import contact_sheet
+
+        sheet = contact_sheet(images, [e["title"] for e in entries])
+        sheet.save(folder / "contact_sheet.png")
     index = {"category": CATEGORY, "resolution": resolution, "styles": entries}
     write_bytes(folder / "styles.json", json.dumps(index, indent=1).encode())
     return written
