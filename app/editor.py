@@ -157,20 +157,17 @@ class Editor:
     def k(self) -> int:
         return self.grid.shape[0]
 
-    def _checked(self, grid: np.ndarray) -> np.ndarray:
-        """A copy of ``grid`` if it is a bool grid of this editor's shape, else GridError."""
+    def _checked(self, grid: np.ndarray, dtype: type = np.bool_, what: str = "bool grid"
+                 ) -> np.ndarray:
+        """A copy of ``grid`` if it has this editor's shape and ``dtype``, else GridError."""
         grid = np.asarray(grid)
-        if grid.shape != self.grid.shape or grid.dtype != np.bool_:
-            raise GridError(f"expected a bool grid of shape {self.grid.shape}, "
+        if grid.shape != self.grid.shape or grid.dtype != dtype:
+            raise GridError(f"expected a {what} of shape {self.grid.shape}, "
                             f"got {grid.dtype} {grid.shape}")
         return grid.copy()
 
     def _checked_labels(self, labels: np.ndarray) -> np.ndarray:
-        labels = np.asarray(labels)
-        if labels.shape != self.grid.shape or labels.dtype != np.uint8:
-            raise GridError(f"expected uint8 labels of shape {self.grid.shape}, "
-                            f"got {labels.dtype} {labels.shape}")
-        return labels.copy()
+        return self._checked(labels, np.uint8, "uint8 label grid")
 
     # --- what the brush would touch --------------------------------------------------
     def footprint(self, hit: Hit | None, mode: str) -> list[Box]:

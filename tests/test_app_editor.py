@@ -181,3 +181,35 @@ def test_dirty_tracks_the_saved_grid():
     ed.click(SIDE, "add")
     ed.undo()
     assert not ed.dirty  # back to what is on disk
+
+
+def test_paint_sets_the_style_of_existing_voxels_only_and_is_undoable():
+    ed = _editor()
+    before = ed.grid.copy()
+    ed.brush, ed.style = 3, 2
+    box = ed.click(SIDE, "paint")
+    assert np.array_equal(ed.grid, before)  # nothing added or removed
+    painted = ed.labels == 2
+    assert painted.sum() == 27 and (ed.grid[painted]).all()  # dug into the wall, 3 deep
+    assert box == ((9, 3, 7), (12, 6, 10)) and ed.dirty
+    assert ed.click(GROUND, "paint") is None  # the ground has no style
+    ed.undo()
+    assert not (ed.labels == 2).any() and not ed.dirty
+    ed.redo()
+    assert (ed.labels == 2).sum() == 27
+
+
+def test_added_voxels_take_the_brush_style_and_restyle_changes_all():
+    ed = _editor(style=1)
+    assert (ed.labels == 1).all()
+    ed.style = 4
+    before = ed.grid.copy()
+    ed.click(TOP, "add")
+    added = ed.grid & ~before
+    assert (ed.labels[added] == 4).all() and (ed.labels[before] == 1).all()
+    ed.restyle(6)
+    assert (ed.labels == 6).all() and ed.style == 6
+    ed.undo()
+    assert (ed.labels[added] == 4).all() and (ed.labels[before] == 1).all()
+    with pytest.raises(GridError, match="uint8 label grid"):
+        ed.replace(ed.grid, np.zeros((K, K, K), np.int64))
