@@ -29,6 +29,7 @@ import torch
 
 from shaddr_core.categories import get_category
 from shaddr_core.detailize import Detailizer, EditSession, load_detailizer
+from shaddr_core.errors import ShaddrError
 from shaddr_core.paths import default_checkpoint_dir, templates_dir
 from shaddr_core.surface import Box
 from shaddr_core.voxels import bounding_box
@@ -86,7 +87,10 @@ def _untrained(category: str, preset_name: str, device: str | None) -> Detailize
     from shaddr_core.train.presets import get_preset
 
     cat = get_category(category)
-    preset = get_preset(preset_name)
+    try:
+        preset = get_preset(preset_name)
+    except ValueError as exc:
+        raise ShaddrError(str(exc)) from None
     torch.manual_seed(0)
     codes = torch.randn(cat.n_styles, 8) * 0.1
     geometry = GeometryGenerator(preset.geometry)

@@ -185,3 +185,17 @@ def test_gallery_is_a_grid_of_inputs_by_styles(building_model, tmp_path, monkeyp
     cell_a, cell_b = image[row, 96:192], image[row, 192:288]
     assert np.abs(cell_a - cell_b).sum(axis=2).max() > 60  # the styles' textures differ
     assert (np.abs(cell_a - cell_a[2, 2]).sum(axis=2) > 30).mean() > 0.05  # a shape is drawn
+
+
+def test_bench_times_an_untrained_model_of_any_preset(monkeypatch, capsys):
+    from shaddr_core.nets import GeometryGenerator
+
+    monkeypatch.setattr(bench, "bench_shapes",
+                        lambda category, count: [("house", _house())][:count])
+    assert main(["bench", "--category", "building", "--json", "--preset", "smoke",
+                 "--shapes", "1", "--repeats", "1"]) == 0
+    result = json.loads(capsys.readouterr().out)
+    assert result["model"] == "untrained, smoke preset"
+    assert result["halo"] == GeometryGenerator(SMOKE.geometry).halo and result["edit_ms"] > 0
+    assert main(["bench", "--category", "building", "--preset", "nope"]) == 1
+    assert "unknown preset 'nope'" in capsys.readouterr().err
