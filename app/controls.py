@@ -134,6 +134,9 @@ def _move(state: AppState, ptr: Pointer, lay: Layout, x: float, y: float) -> Non
     if drag is None:
         return
     dx, dy = x - drag.x, y - drag.y
+    if drag.action == "stroke" and state.editor.stroke_mode is None:
+        ptr.drag = None  # a key (undo, a style, New) ended the stroke under the drag
+        return
     if drag.action == "stroke":
         steps = max(1, int(math.hypot(dx, dy) / STROKE_SAMPLE_PX))
         changed = None

@@ -173,13 +173,14 @@ def _styles(state: AppState, thumbs: Thumbnails) -> None:
     if changed:
         st.set_texture_style(state, None if t == 0 else t - 1)
     label = state.editor.style
-    partner, weight = state.blends.get(label, (label, 0.0))
+    partner, weight = state.blends.get(label, (state.blend_partner, 0.0))
     imgui.set_next_item_width(200)
     changed_p, partner = imgui.combo(f"blend {names[label]} with", partner, names)
     imgui.set_next_item_width(200)
     changed_w, weight = imgui.slider_float("blend", weight, 0.0, 1.0, "%.2f")
     if changed_p or changed_w:
         st.set_blend(state, partner, weight)
+    imgui.text_colored(_DIM, "texture and blends are not saved with the shape")
 
 
 def _figures(state: AppState) -> None:

@@ -62,6 +62,8 @@ class AppState:
     """One texture style for the whole shape, or None: each voxel's label (as its geometry)."""
     blends: dict[int, tuple[int, float]] = field(default_factory=dict)
     """Style label -> (partner style, weight): the voxels of that label mix the two styles."""
+    blend_partner: int = 0
+    """The partner the panel's blend slider mixes the brush's style with."""
     mesh: Mesh | None = None
     mesh_changed: bool = True
     grid_changed: bool = True
@@ -189,9 +191,11 @@ def set_texture_style(state: AppState, texture: int | None) -> None:
 
 
 def set_blend(state: AppState, partner: int, weight: float) -> None:
-    """Mix the voxels of the brush's style with ``partner`` by ``weight`` (0 .. 1)."""
+    """Mix the voxels of the brush's style with ``partner`` by ``weight`` (0 .. 1); the
+    partner stays chosen for the slider even at weight 0."""
     label = state.editor.style
     partner, weight = _clamp_style(state, partner), float(min(max(weight, 0.0), 1.0))
+    state.blend_partner = partner
     entry = (partner, weight) if weight > 0 and partner != label else None
     if state.blends.get(label) == entry:
         return

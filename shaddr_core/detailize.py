@@ -171,6 +171,12 @@ class Detailizer:
                             f"got {coarse.dtype} {coarse.shape}")
         return coarse
 
+    def check_style(self, label: str, style: int) -> None:
+        """GridError unless ``style`` is one of the model's style indices."""
+        if not 0 <= int(style) < self.n_styles:
+            names = f" ({', '.join(self.style_names)})" if self.style_names else ""
+            raise GridError(f"{label}: expected 0 .. {self.n_styles - 1}{names}, got {style}")
+
     def style_field(self, geometry_style: int | StyleField,
                     texture_style: int | None = None) -> StyleField:
         """A checked field: ``geometry_style`` as it is, or the uniform field of two styles."""
@@ -179,9 +185,7 @@ class Detailizer:
         else:
             texture_style = geometry_style if texture_style is None else texture_style
             for label, s in (("geometry style", geometry_style), ("texture style", texture_style)):
-                if not 0 <= int(s) < self.n_styles:
-                    names = f" ({', '.join(self.style_names)})" if self.style_names else ""
-                    raise GridError(f"{label}: expected 0 .. {self.n_styles - 1}{names}, got {s}")
+                self.check_style(label, s)
             styles = StyleField.uniform(self.category.coarse, int(geometry_style),
                                         int(texture_style))
         k = self.category.coarse
@@ -196,17 +200,19 @@ class Detailizer:
     def _codes(self, styles: StyleField, lo: np.ndarray, hi: np.ndarray
                ) -> tuple[torch.Tensor, torch.Tensor]:
         """Geometry and texture codes of the coarse voxels ``[lo - halo, hi + halo)``: (1, 8)
-        vectors when they are all the same there (the fast path), else (1, 8, D, H, W) fields.
-        Outside the grid a field repeats its border voxels."""
+        vectors when the whole field has one code (the fast path), else (1, 8, D, H, W)
+        fields. Outside the grid a field repeats its border voxels.
+
+        The choice is made for the whole grid, not per box: a vector code is folded into the
+        conv bias and a field added after the conv, which round differently in bf16, so an
+        incremental pass must take the path the full pass took."""
         k = self.category.coarse
         index = np.ix_(*(np.clip(np.arange(a - self.halo, b + self.halo), 0, k - 1)
                          for a, b in zip(lo, hi, strict=True)))
-        box = tuple(slice(max(a - self.halo, 0), min(b + self.halo, k))
-                    for a, b in zip(lo, hi, strict=True))
         out = []
         for table, first, second in ((self.geometry_codes, "geometry", "geometry_blend"),
                                      (self.texture_codes, "texture", "texture_blend")):
-            same = styles.uniform_styles(box, (first, second, "weight"))
+            same = styles.uniform_styles((slice(None),) * 3, (first, second, "weight"))
             if same is not None:
                 a, b, w = same
                 out.append(((1 - w) * table[a] + w * table[b])[None])
@@ -319,12 +325,14 @@ class Detailizer:
         """
         coarse = self._check(coarse)
         styles = state.styles if styles is None else self.style_field(styles)
-        diff = (coarse != state.coarse) | styles.differs(state.styles)
+        either = coarse | state.coarse
+        # a code farther than the halo from the generator mask reaches no output there
+        restyled = styles.differs(state.styles) & dilate(either, self.halo + 1)
+        diff = (coarse != state.coarse) | restyled
         boxes = [bounding_box(diff)] if diff.any() else []
         if changed is not None:
             boxes.append((np.asarray(changed[0]), np.asarray(changed[1])))
         state.box = ((0, 0, 0), (0, 0, 0))
-        either = coarse | state.coarse
         state.coarse = coarse.copy()
         state.styles = styles.copy()
         if not boxes or not either.any():
@@ -422,14 +430,15 @@ def detailize_file(source: str | Path, target: str | Path, category: str,
         t = time.perf_counter()
         shape = load_coarse(source, category)
         coarse = shape.occupancy
+        detailizer = load_detailizer(category, checkpoint, device)
+        for label, s in (("geometry style", geometry_style), ("texture style", texture_style),
+                         ("blend style", blend_style)):
+            if s is not None:
+                detailizer.check_style(label, s)
         labels = shape.labels if shape.labels is not None else np.zeros(coarse.shape, np.uint8)
         mix = None if blend_style is None else {int(v): (blend_style, blend)
                                                  for v in np.unique(labels)}
-        try:
-            styles = StyleField.from_labels(coarse, labels, geometry_style, texture_style, mix)
-        except GridError as exc:
-            raise VoxelFileError(source, str(exc)) from None
-        detailizer = load_detailizer(category, checkpoint, device)
+        styles = StyleField.from_labels(coarse, labels, geometry_style, texture_style, mix)
         if shape.labels is not None and int(labels[coarse].max(initial=0)) >= \
                 detailizer.n_styles and (geometry_style is None or texture_style is None):
             raise VoxelFileError(source, f"style label {int(labels[coarse].max())} (a .vox "

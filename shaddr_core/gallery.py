@@ -3,7 +3,7 @@ styles (the README's results grid).
 
 The first row shows the style exemplars (their bundled previews), the first column the coarse
 inputs; every other cell is the detailized mesh of that input in that style, rendered offscreen
-by ``preview``. The same function renders a painted (labelled) shape next to its pure styles.
+by ``preview``.
 """
 
 from __future__ import annotations
@@ -48,7 +48,8 @@ def _style_pictures(category: str, names: list[str], size: int) -> list[np.ndarr
 
 def render_result(detailizer: Detailizer, coarse: np.ndarray, styles: int | StyleField,
                   size: int) -> np.ndarray:
-    """The detailized mesh of ``coarse`` in ``styles``: (size, size, 3) uint8."""
+    """The detailized mesh of ``coarse`` in ``styles`` (a style or a field): (size, size, 3)
+    uint8."""
     state = detailizer.detailize(coarse, styles)
     mesh = extract_mesh(state.occupancy, state.colors)
     if not len(mesh.faces):

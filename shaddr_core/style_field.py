@@ -84,7 +84,7 @@ class StyleField:
                             f"got {labels.dtype} {labels.shape}")
         filled = nearest_labels(occupancy, labels)
         geo = filled if geometry is None else np.full_like(filled, geometry)
-        tex = filled if texture is None else np.full_like(filled, texture)
+        tex = filled.copy() if texture is None else np.full_like(filled, texture)
         geo_partner, tex_partner = geo.copy(), tex.copy()
         weight = np.zeros(filled.shape, np.float32)
         for label, (other, w) in (blend or {}).items():

@@ -205,3 +205,16 @@ def test_paint_mode_paints_existing_voxels_and_right_click_picks_a_style(app):
     assert state.editor.style == 3 and np.array_equal(state.editor.grid, before)
     controls.handle(state, ptr, lay, [("key", glfw.KEY_Z, glfw.MOD_CONTROL)], True, True)
     assert not (state.editor.labels == 3).any()  # painting is undoable
+
+
+def test_a_style_key_during_a_stroke_ends_it_and_the_drag_goes_on_safely(app):
+    state, ptr, lay = app
+    x, y = _pixel(lay, (16.5, TOP_Y, 16.5))
+    controls.handle(state, ptr, lay, _events(
+        ("move", x, y), ("button", glfw.MOUSE_BUTTON_LEFT, glfw.PRESS, 0)), True, True)
+    assert state.editor.stroke_mode == "add"
+    controls.handle(state, ptr, lay, [("key", glfw.KEY_3, 0), ("move", x + 20, y),
+                                      ("button", glfw.MOUSE_BUTTON_LEFT, glfw.RELEASE, 0)],
+                    True, True)
+    assert state.editor.stroke_mode is None and ptr.drag is None
+    assert (state.editor.labels == 2).all()

@@ -109,6 +109,11 @@ def test_painted_labels_reach_the_worker_blend_and_survive_save_and_open(state, 
     assert field.weight[painted].tolist() == [0.25] and (field.weight[others] == 0).all()
     st.set_blend(state, 0, 0.0)
     assert state.blends == {}
+    st.set_blend(state, 2, 0.0)  # the panel picks a partner first, then drags the slider
+    assert state.blend_partner == 2 and state.blends == {}
+    st.set_blend(state, state.blend_partner, 0.5)
+    assert state.blends == {3: (2, 0.5)}
+    st.set_blend(state, 2, 0.0)
     for suffix in (".npz", ".vox"):
         out = tmp_path / f"painted{suffix}"
         assert st.save_shape(state, out)

@@ -164,7 +164,13 @@ def test_detailize_command_reports_bad_input_in_one_line(building_model, tmp_pat
     assert last.endswith("none.pt: no such file")
     assert main(["detailize", str(source), "--category", "building", "--style", "7", "-o",
                  str(tmp_path / "x.glb"), "--checkpoint", str(building_model)]) == 1
-    assert "style 7 does not exist" in capsys.readouterr().err
+    assert "geometry style: expected 0 .. 1 (a, b), got 7" in capsys.readouterr().err
+    for flags, what in ((["--style", "-1"], "geometry style"),
+                        (["--blend-style", "9"], "blend style")):
+        assert main(["detailize", str(source), "--category", "building", *flags, "-o",
+                     str(tmp_path / "x.glb"), "--checkpoint", str(building_model)]) == 1
+        last = capsys.readouterr().err.strip().splitlines()[-1]
+        assert last.startswith("shaddr-core detailize: error:") and what in last
     assert main(["detailize", str(source), "--category", "building", "-o",
                  str(tmp_path / "x.stl"), "--checkpoint", str(building_model)]) == 1
     assert "x.stl" in capsys.readouterr().err

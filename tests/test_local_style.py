@@ -127,6 +127,22 @@ def test_repainting_labels_updates_incrementally_and_equals_a_full_pass(detailiz
     assert state.box[1][0] <= 8 * (7 + d.halo)
 
 
+def test_bf16_updates_inside_one_region_of_a_mixed_field_equal_a_full_pass(detailizer):
+    """A vector code and a field round differently in bf16: an edit far inside the A half must
+    take the field path the full pass took."""
+    d = Detailizer(CATEGORY, detailizer.geometry, detailizer.texture, detailizer.geometry_codes,
+                   detailizer.texture_codes, device="cpu", precision="bf16")
+    coarse = _bar()
+    field = StyleField.from_labels(coarse, _halves(A, B))
+    state = d.detailize(coarse, field)
+    coarse = coarse.copy()
+    coarse[1, 2, 10] = False  # its box and the codes around it (2 halos) lie in the A half
+    state = d.update(state, coarse)
+    assert state.box[1][0] <= 8 * (SIDE // 2)
+    full = d.detailize(coarse, field)
+    np.testing.assert_allclose(state.occupancy, full.occupancy, atol=1e-4, rtol=0)
+
+
 def test_empty_voxels_take_the_nearest_occupied_label():
     occ = np.zeros((6, 6, 6), bool)
     occ[0, 0, 0] = occ[5, 5, 5] = True
