@@ -71,6 +71,17 @@ def _bf16_ok(device: torch.device) -> bool:
                 and torch.ops.mkldnn._is_mkldnn_bf16_supported())
 
 
+CODE_FIELDS = (("geometry", "geometry_blend"), ("texture", "texture_blend"))
+"""The StyleField arrays behind the geometry code and the texture code."""
+
+
+def _uniform_codes(styles: StyleField) -> list[tuple | None]:
+    """Per code (geometry, texture): (style, partner, weight) when the whole field has one,
+    else None."""
+    everywhere = (slice(None),) * 3
+    return [styles.uniform_styles(everywhere, (a, b, "weight")) for a, b in CODE_FIELDS]
+
+
 UNTEXTURED = (178, 178, 178)
 """The colour of every voxel when a model has no texture generator yet."""
 
@@ -210,9 +221,9 @@ class Detailizer:
         index = np.ix_(*(np.clip(np.arange(a - self.halo, b + self.halo), 0, k - 1)
                          for a, b in zip(lo, hi, strict=True)))
         out = []
-        for table, first, second in ((self.geometry_codes, "geometry", "geometry_blend"),
-                                     (self.texture_codes, "texture", "texture_blend")):
-            same = styles.uniform_styles((slice(None),) * 3, (first, second, "weight"))
+        tables = (self.geometry_codes, self.texture_codes)
+        for table, (first, second), same in zip(tables, CODE_FIELDS, _uniform_codes(styles),
+                                                strict=True):
             if same is not None:
                 a, b, w = same
                 out.append(((1 - w) * table[a] + w * table[b])[None])
@@ -332,6 +343,9 @@ class Detailizer:
         boxes = [bounding_box(diff)] if diff.any() else []
         if changed is not None:
             boxes.append((np.asarray(changed[0]), np.asarray(changed[1])))
+        paths = [[u is None for u in _uniform_codes(f)] for f in (styles, state.styles)]
+        if paths[0] != paths[1]:  # vector <-> field codes: everything rounds anew (see _codes)
+            boxes.append((np.zeros(3, int), np.full(3, self.category.coarse)))
         state.box = ((0, 0, 0), (0, 0, 0))
         state.coarse = coarse.copy()
         state.styles = styles.copy()

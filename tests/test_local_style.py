@@ -106,6 +106,7 @@ def test_geometry_and_texture_styles_are_independent(detailizer):
 def test_repainting_labels_updates_incrementally_and_equals_a_full_pass(detailizer):
     d, coarse = detailizer, _bar()
     labels = np.full((SIDE,) * 3, A, np.uint8)
+    labels[22, 0, 14] = 2  # already a field (from vector codes, a first stroke redoes all)
     session = EditSession(d)
     session.run(Request(coarse, styles=StyleField.from_labels(coarse, labels)))
     labels[15:18, 0:3, 8:11] = B  # a 3^3 brush of paint
@@ -141,6 +142,21 @@ def test_bf16_updates_inside_one_region_of_a_mixed_field_equal_a_full_pass(detai
     assert state.box[1][0] <= 8 * (SIDE // 2)
     full = d.detailize(coarse, field)
     np.testing.assert_allclose(state.occupancy, full.occupancy, atol=1e-4, rtol=0)
+
+
+def test_bf16_first_paint_stroke_on_a_uniform_shape_equals_a_full_pass(detailizer):
+    """From vector codes to a field: the update redoes the whole shape the way a full pass
+    of the new field does, so no seam appears at the stroke's box."""
+    d = Detailizer(CATEGORY, detailizer.geometry, detailizer.texture, detailizer.geometry_codes,
+                   detailizer.texture_codes, device="cpu", precision="bf16")
+    coarse = _bar()
+    state = d.detailize(coarse, A)
+    labels = np.full((SIDE,) * 3, A, np.uint8)
+    labels[20:23, 0:3, 8:11] = B
+    field = StyleField.from_labels(coarse, labels)
+    state = d.update(state, coarse, styles=field)
+    np.testing.assert_allclose(state.occupancy, d.detailize(coarse, field).occupancy,
+                               atol=1e-4, rtol=0)
 
 
 def test_empty_voxels_take_the_nearest_occupied_label():
