@@ -267,26 +267,24 @@ class Editor:
 
     def undo(self) -> Box | None:
         """Revert the last edit; the box it touched, or None when there is nothing to undo."""
-        if self.stroke_mode is not None:
-            self.end_stroke()
-        if not self.undo_stack:
-            return None
-        edit = self.undo_stack.pop()
-        self.grid[_slices(edit.box)] = edit.before
-        self.labels[_slices(edit.box)] = edit.labels_before
-        self.redo_stack.append(edit)
-        return edit.box
+        return self._step(self.undo_stack, self.redo_stack, after=False)
 
     def redo(self) -> Box | None:
         """Re-apply the last undone edit; the box it touched, or None."""
+        return self._step(self.redo_stack, self.undo_stack, after=True)
+
+    def _step(self, source: list[Edit], target: list[Edit], after: bool) -> Box | None:
+        """Move the newest edit of ``source`` to ``target``, writing its after (or before)
+        voxels and labels back."""
         if self.stroke_mode is not None:
             self.end_stroke()
-        if not self.redo_stack:
+        if not source:
             return None
-        edit = self.redo_stack.pop()
-        self.grid[_slices(edit.box)] = edit.after
-        self.labels[_slices(edit.box)] = edit.labels_after
-        self.undo_stack.append(edit)
+        edit = source.pop()
+        s = _slices(edit.box)
+        self.grid[s] = edit.after if after else edit.before
+        self.labels[s] = edit.labels_after if after else edit.labels_before
+        target.append(edit)
         return edit.box
 
     # --- saved state ------------------------------------------------------------------
