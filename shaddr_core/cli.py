@@ -87,7 +87,9 @@ def _add_train(sub) -> None:
     p.add_argument("--category", required=True, choices=sorted(CATEGORIES))
     p.add_argument("--phase", choices=("geometry", "texture", "all"), default="all")
     p.add_argument("--preset", default=None,
-                   help="paper, cpu or smoke (default: cpu on CPU, paper on CUDA)")
+                   help="paper, cpu, cpu-single or smoke (default: cpu on CPU, paper on "
+                        "CUDA); with --resume: continue with the run's preset as defined now "
+                        "(changed discriminators start anew)")
     p.add_argument("--steps", type=int, default=None, help="iterations per phase")
     p.add_argument("--out", type=Path, default=None,
                    help="run folder (default: <user folder>/runs/<category>)")

@@ -5,14 +5,17 @@ Coverage (DECOR-GAN, reused by ShaDDR), with the output max-pooled to the coarse
 Strict-IoU = IoU with the coarse input; Loose-IoU = intersection / the input's volume.
 
 Local patches: ``PATCH``^3 patches centred on random surface voxels of an output are compared
-with candidate patches of the style shapes (a fixed-seed sample of patches centred on each
-style's surface and walls, ``StylePatchBank``; a sample, not every patch, so scores are lower
-bounds that rise with the sample size). A patch *matches* a style when its best score against
-that style's candidates exceeds a threshold. LP-IoU / LP-F-score = the share of an output's
-patches that match any style (threshold 0.95). The F-score compares edges (the grid minus its
-3^3 erosion): P = |edge_out & dilate(edge_style)| / |edge_out|, R = |edge_style &
-dilate(edge_out)| / |edge_style|. Edges and their dilation are computed over the whole grid,
-then cut into patches. Identical patches are scored once, every score is a matrix product.
+with patches of the style shapes (``StylePatchBank``). IoU is taken against every distinct patch
+centred on a style's surface, as DECOR-GAN does, exactly wherever it reaches the 0.95 threshold
+(``best_iou_above``: IoU >= t needs voxel counts within a factor t, so each query meets only the
+candidates of about its size). The F-score is taken against a fixed-seed sample of patches
+centred on each style's surface and walls, so it is a lower bound that rises with the sample
+size. A patch *matches* a style when its best score against that style exceeds a threshold.
+LP-IoU / LP-F-score = the share of an output's patches that match any style (threshold 0.95).
+The F-score compares edges (the grid minus its 3^3 erosion): P = |edge_out & dilate(edge_style)|
+/ |edge_out|, R = |edge_style & dilate(edge_out)| / |edge_style|. Edges and their dilation are
+computed over the whole grid, then cut into patches. Identical patches are scored once, every
+score is a matrix product.
 
 Facade patches: centred on surface voxels of vertical walls, i.e. whose normal is horizontal.
 The normal is the gradient of the occupancy smoothed by a Gaussian of ``FACADE_SIGMA`` fine
@@ -304,6 +307,71 @@ def best_fscore(query: PatchSet, candidates: PatchSet, chunk: int = 4096) -> np.
     return best[query.edge_index]
 
 
+def surface_patch_rows(occ: np.ndarray, size: int = PATCH, chunk: int = 20_000) -> np.ndarray:
+    """Every distinct ``size``^3 patch of ``occ`` centred on one of its surface voxels.
+
+    occ : (X, Y, Z) bool -> (u, size^3) bool
+    """
+    occ = _bool_grid(occ, "occ")
+    points = np.argwhere(surface_voxels(occ))
+    if len(points) == 0:
+        return np.zeros((0, size**3), bool)
+    half = size // 2
+    lo, hi = bounding_box(occ)
+    box, offset = crop_box(occ, lo, hi, pad=half)
+    start = points - offset - half
+    rows = []
+    for s in range(0, len(start), chunk):
+        block = _windows(box, start[s:s + chunk], size)
+        rows.append(block[_distinct_rows(block)[0]])
+    rows = np.concatenate(rows)
+    return rows[np.sort(_distinct_rows(rows)[0])]
+
+
+class SizeSortedPatches:
+    """Distinct patches sorted by voxel count, for ``best_iou_above``.
+
+    rows : (v, P) bool, distinct occupancy rows
+    """
+
+    def __init__(self, rows: np.ndarray) -> None:
+        sizes = rows.sum(1)
+        order = np.argsort(sizes, kind="stable")
+        self.rows = rows[order]
+        self.sizes = sizes[order].astype(np.float32)
+
+    def __len__(self) -> int:
+        return len(self.rows)
+
+
+def best_iou_above(query: PatchSet, candidates: SizeSortedPatches,
+                   threshold: float = LP_THRESHOLD, chunk: int = 64,
+                   block: int = 8192) -> np.ndarray:
+    """For every query patch, its best IoU against the candidates: exact where it is at least
+    ``threshold``, a lower bound (possibly 0) below.
+
+    Queries go in chunks of similar size; a chunk meets only candidates whose voxel count lies
+    within a factor ``threshold`` of its queries' counts, since IoU <= min / max of the counts.
+    returns : (n,) float32
+    """
+    q, q_size = query.occupancy, query.occupancy_size
+    best = np.zeros(len(q), np.float32)
+    order = np.argsort(q_size, kind="stable")
+    margin = 1e-4  # keep the band's ends inclusive under float rounding
+    for s in range(0, len(order), chunk):
+        idx = order[s:s + chunk]
+        lo = np.searchsorted(candidates.sizes, q_size[idx].min() * threshold - margin, "left")
+        hi = np.searchsorted(candidates.sizes, q_size[idx].max() / threshold + margin, "right")
+        rows, sizes = q[idx], q_size[idx][:, None]
+        for b in range(lo, hi, block):
+            c = candidates.rows[b:min(b + block, hi)].astype(np.float32)
+            inter = rows @ c.T
+            union = sizes + candidates.sizes[None, b:b + len(c)] - inter
+            score = np.where(union > 0, inter / np.maximum(union, 1), 1.0)
+            best[idx] = np.maximum(best[idx], score.max(1))
+    return best[query.occupancy_index]
+
+
 def wall_points(occ: np.ndarray) -> np.ndarray:
     """The surface voxels of vertical walls (see the module docstring).
 
@@ -316,7 +384,8 @@ def wall_points(occ: np.ndarray) -> np.ndarray:
 
 
 class StylePatchBank:
-    """Candidate patches of the style shapes: per style, ``n_candidates`` patches centred on
+    """Patches of the style shapes: per style, every distinct patch centred on its surface
+    (``dense``, for IoU), and a sample for the F-score of ``n_candidates`` patches centred on
     random surface voxels and as many on random wall voxels (so that facade patches find their
     like), seeded by ``seed`` and the style's index. Also ``plain``: wall patches of the styles'
     coarse forms (each style max-pooled and nearest-upsampled by ``factor``), the patches that
@@ -331,9 +400,11 @@ class StylePatchBank:
             raise GridError("StylePatchBank: expected at least one style shape")
         self.size = size
         self.styles: list[PatchSet] = []
+        self.dense: list[SizeSortedPatches] = []
         plain = []
         for i, occ in enumerate(styles):
             occ = _bool_grid(occ, f"style {i}")
+            self.dense.append(SizeSortedPatches(surface_patch_rows(occ, size)))
             rng = np.random.default_rng([seed, i])
             centres = np.concatenate([sample_points(surface_voxels(occ), n_candidates, rng),
                                       sample_points(wall_points(occ), n_candidates, rng)])
@@ -343,12 +414,14 @@ class StylePatchBank:
                                      size))
         self.plain = PatchSet(Patches(*(np.concatenate([getattr(p, f) for p in plain])
                                         for f in ("occupancy", "edges", "near_edges"))))
-        log.debug("patch bank: distinct candidates per style %s, plain %d",
-                  [len(p.occupancy) for p in self.styles], len(self.plain.occupancy))
+        log.debug("patch bank: distinct surface patches per style %s, sampled %s, plain %d",
+                  [len(p) for p in self.dense], [len(p.occupancy) for p in self.styles],
+                  len(self.plain.occupancy))
 
     def best_iou(self, query: PatchSet) -> np.ndarray:
-        """(n, S) float32: each query patch's best IoU against each style."""
-        return np.stack([best_iou(query, c) for c in self.styles], axis=1)
+        """(n, S) float32: each query patch's best IoU against each style (exact where it is
+        at least ``LP_THRESHOLD``; every threshold used here is)."""
+        return np.stack([best_iou_above(query, c) for c in self.dense], axis=1)
 
     def best_fscore(self, query: PatchSet) -> np.ndarray:
         """(n, S) float32: each query patch's best edge F-score against each style."""
@@ -360,7 +433,8 @@ class PatchScores:
     """One output's patches scored against every style.
 
     iou, fscore : (n, S) float32, best IoU / F-score of each surface patch against style s
-    facade_iou : (m, S) float32, the best IoU of each facade patch against style s
+        (IoU exact from ``LP_THRESHOLD`` up, a lower bound below)
+    facade_iou : (m, S) float32, the best IoU of each facade patch against style s (the same)
     facade_plain : (m,) float32, each facade patch's best IoU against the bank's plain
         patches (near 1: a patch without detail)
     """

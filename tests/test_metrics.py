@@ -7,7 +7,7 @@ import pytest
 
 from shaddr_core import metrics as M
 from shaddr_core.errors import GridError
-from shaddr_core.voxels import dilate, upsample_nearest
+from shaddr_core.voxels import dilate, surface_voxels, upsample_nearest
 
 
 def _box(shape, lo, hi) -> np.ndarray:
@@ -124,6 +124,33 @@ def test_a_patch_among_the_candidates_scores_one_and_none_scores_zero(rng):
     np.testing.assert_allclose(M.best_fscore(qs, M.PatchSet(both)), 1.0)
     empty = M.PatchSet(query.take(np.zeros(0, int)))
     assert M.best_iou(qs, empty).tolist() == [0.0] * 4
+
+
+def test_best_iou_above_is_exact_wherever_it_reaches_the_threshold(rng):
+    base = rng.random(8**3) < 0.5
+    # near copies of one patch (a few voxels flipped), so that many IoUs lie around 0.95
+    flips = [np.where(rng.random(8**3) < rate, ~base, base)
+             for rate in rng.uniform(0, 0.06, 300)]
+    cand = np.array(flips[:200])
+    query = M.PatchSet(M.Patches(*(np.array(flips[200:]),) * 3))
+    want = M.best_iou(query, M.PatchSet(M.Patches(cand, cand, cand)))
+    for t in (0.95, 0.98):
+        got = M.best_iou_above(query, M.SizeSortedPatches(cand), threshold=t, chunk=16,
+                               block=32)
+        above = want >= t
+        assert 10 < above.sum() < len(want)  # both sides are exercised
+        np.testing.assert_allclose(got[above], want[above], atol=1e-6)
+        assert np.all(got[~above] <= want[~above] + 1e-6) and np.all(got[~above] < t)
+
+
+def test_surface_patch_rows_are_every_distinct_surface_patch(rng):
+    occ = np.zeros((20, 20, 20), bool)
+    occ[3:17, 0:12, 4:15] = rng.random((14, 12, 11)) < 0.8
+    rows = M.surface_patch_rows(occ, size=6, chunk=50)
+    every = M.cut_patches(occ, np.argwhere(surface_voxels(occ)), 6).occupancy
+    assert {r.tobytes() for r in rows} == {r.tobytes() for r in every}
+    assert len(rows) == len({r.tobytes() for r in rows})
+    assert M.surface_patch_rows(np.zeros((8, 8, 8), bool), size=6).shape == (0, 216)
 
 
 def test_wall_normals_tell_walls_from_roofs():

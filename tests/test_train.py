@@ -22,7 +22,7 @@ from shaddr_core.nets import GeometryGenerator, TextureGenerator
 from shaddr_core.render import render, views_for
 from shaddr_core.shapes import CoarseShape, StyleShape
 from shaddr_core.train.checkpoint import atomic_save, load_checkpoint, load_model
-from shaddr_core.train.data import CropSampler, prepare_style, share
+from shaddr_core.train.data import CropSampler, orient, prepare_style, share
 from shaddr_core.train.presets import PRESETS, TrainPreset
 from shaddr_core.train.texture import upsample2
 from shaddr_core.train.trainer import load_contents, train_command
@@ -163,6 +163,37 @@ def test_single_resolution_ablation_trains_without_the_half_output(data, tmp_pat
     assert d_keys and not any(k.startswith("coarser.") for k in d_keys)
 
 
+def test_resuming_with_a_changed_preset_continues_with_new_discriminators(data, tmp_path,
+                                                                          one_thread):
+    from dataclasses import replace
+
+    from shaddr_core.nets.discriminators import DiscriminatorConfig
+    from shaddr_core.train.trainer import TrainJob, train
+
+    old = replace(PRESETS["smoke"], geometry_steps=4, texture_steps=2)
+    run = tmp_path / "run"
+    train(TrainJob(get_category("building"), old, "all", run, data / "content", data / "styles"))
+    before = load_checkpoint(run / "checkpoint.pt")
+    new = replace(old, geometry_discriminator=DiscriminatorConfig(width=8, max_channels=16),
+                  augment=True)
+    train(TrainJob(get_category("building"), new, "geometry", run, data / "content",
+                   data / "styles", steps=6, resume=True, preset_given=True))
+    after = load_checkpoint(run / "checkpoint.pt")
+    assert TrainPreset.from_dict(after["preset"]) == new
+    geometry = after["phases"]["geometry"]
+    assert geometry["step"] == 6
+    widths = [v.shape[0] for k, v in geometry["training"]["discriminators"].items()
+              if k.endswith("weight")]
+    assert widths[:2] == [8, 16]  # the new, wider discriminator
+    # the texture phase's discriminators were unchanged, so they were kept
+    assert _all_tensors_equal(after["phases"]["texture"], before["phases"]["texture"])
+    wider = replace(new, geometry=replace(new.geometry, backbone_channels=(16,)))
+    with pytest.raises(CheckpointError, match="geometry networks changed"):
+        train(TrainJob(get_category("building"), wider, "geometry", run, data / "content",
+                       data / "styles", steps=8, resume=True, preset_given=True))
+    assert load_checkpoint(run / "checkpoint.pt")["phases"]["geometry"]["step"] == 6
+
+
 def _all_tensors_equal(a, b) -> bool:
     if isinstance(a, torch.Tensor):
         return isinstance(b, torch.Tensor) and torch.equal(a, b)
@@ -244,6 +275,46 @@ def test_random_crops_hold_surface_and_their_masks_are_never_empty(data):
         s = sampler.style(1)
         assert s.target_fine.shape == (1, 1, 40, 40, 40) and s.colors.shape == (1, 3, 40, 40, 40)
         assert s.target_half.shape == (1, 1, 20, 20, 20)
+
+
+def _orientations(grid: np.ndarray) -> list[np.ndarray]:
+    return [orient([grid], t, m)[0] for t in range(4) for m in (False, True)]
+
+
+def test_orient_turns_about_the_vertical_and_commutes_with_upsampling():
+    grid = np.zeros((3, 4, 3), bool)
+    grid[0, 0, 0] = grid[1, 3, 0] = grid[2, 1, 1] = True  # no symmetry at all
+    shapes = _orientations(grid)
+    assert all(g.shape == (3, 4, 3) and g[:, 3].sum() == 1 for g in shapes)  # y stays up
+    assert len({g.tobytes() for g in shapes}) == 8
+    fine = grid.repeat(8, 0).repeat(8, 1).repeat(8, 2)
+    for t in range(4):
+        coarse, up = orient([grid, fine], t, True)
+        assert np.array_equal(up, coarse.repeat(8, 0).repeat(8, 1).repeat(8, 2))
+
+
+@pytest.mark.parametrize("symmetric", [False, True])
+def test_augmented_style_crops_are_the_plain_crops_in_one_orientation(symmetric):
+    rng = np.random.default_rng(0)
+    occ = np.zeros((K, K, K), bool)
+    occ[8:56, 0:48, 8:56] = rng.random((48, 48, 48)) < 0.7  # no symmetry to confuse
+    style = prepare_style(StyleShape("noise", occ, rng.integers(0, 255, (K, K, K, 3), np.uint8)))
+    kw = dict(halo=4, crop=5, margin=2, mask_dilation=1, device=torch.device("cpu"),
+              symmetric=symmetric)
+    seen = set()
+    for seed in range(12):
+        crops = [CropSampler([style], [occ[::8, ::8, ::8]], rng=np.random.default_rng(seed),
+                             augment=augment, **kw).style(0) for augment in (False, True)]
+        grids = [(c.coarse[0, 0].numpy(), c.target_fine[0, 0].numpy(),
+                  c.colors[0].permute(1, 2, 3, 0).numpy()) for c in crops]
+        match = [(t, m) for t in range(4) for m in (False, True)
+                 if all(np.array_equal(a, b) for a, b in zip(orient(list(grids[0]), t, m),
+                                                             grids[1], strict=True))]
+        assert len(match) == 1, "the augmented crop is not one orientation of the plain one"
+        seen.add(match[0])
+    assert len(seen) > (1 if symmetric else 4)
+    if symmetric:  # quarter turns would move the crop off the generated z half
+        assert {t for t, _ in seen} == {0}
 
 
 def test_symmetric_whole_shape_crops_start_at_the_mirror_plane(data):

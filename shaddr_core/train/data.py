@@ -99,6 +99,16 @@ class Crop:
     colors: torch.Tensor | None = None
 
 
+def orient(arrays: list[np.ndarray], turns: int, mirror: bool) -> list[np.ndarray]:
+    """The same symmetry applied to grids whose first three axes are (x, y, z), y up:
+    ``turns`` quarter turns about y, then a mirror of x when ``mirror``."""
+    out = []
+    for a in arrays:
+        a = np.rot90(a, turns, axes=(0, 2))
+        out.append(np.ascontiguousarray(a[::-1] if mirror else a))
+    return out
+
+
 def share(n: int, rank: int, world: int) -> list[int]:
     """The indices of ``n`` items that DDP rank ``rank`` of ``world`` trains on (disjoint,
     together all of them; every rank gets at least one when ``n >= world``)."""
@@ -114,6 +124,8 @@ class CropSampler:
     mask_dilation : cube radius of the K discriminator mask's dilation (1 at 32 -> 256)
     symmetric : crops cover only the upper half along z (z >= the middle of the shape's
         bounding box, its mirror plane), which is the half a symmetric category generates
+    augment : style crops in a random orientation (``_orientation``), so that the generator
+        learns detail from local form rather than recognising an exemplar by its whole form
     """
 
     def __init__(
@@ -127,6 +139,7 @@ class CropSampler:
         rng: np.random.Generator,
         device: torch.device,
         symmetric: bool = False,
+        augment: bool = False,
     ) -> None:
         if not styles or not contents:
             raise GridError("training needs at least one style shape and one content shape")
@@ -142,6 +155,7 @@ class CropSampler:
         self.rng = rng
         self.device = device
         self.symmetric = symmetric
+        self.augment = augment
         self._surface = [self._surface_of(s.coarse) for s in styles]
         self._content_surface = [self._surface_of(c) for c in contents]
 
@@ -183,11 +197,20 @@ class CropSampler:
             out.append(self._tensor(m)[None, None])
         return out[0], out[1]
 
-    def _coarse(self, coarse: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> Crop:
-        box, _ = crop_box(coarse, lo, hi)
-        padded, _ = crop_box(coarse, lo, hi, pad=self.halo)
+    def _crop(self, box: np.ndarray, padded: np.ndarray) -> Crop:
         mask_fine, mask_half = self._masks(box)
         return Crop(self._tensor(padded)[None, None], box, mask_fine, mask_half)
+
+    def _coarse(self, coarse: np.ndarray, lo: np.ndarray, hi: np.ndarray
+                ) -> tuple[np.ndarray, np.ndarray]:
+        """The crop ``[lo, hi)`` of a coarse grid, and the same padded by the halo."""
+        return crop_box(coarse, lo, hi)[0], crop_box(coarse, lo, hi, pad=self.halo)[0]
+
+    def _orientation(self) -> tuple[int, bool]:
+        """A random symmetry of a building for style crops: quarter turns about the vertical
+        axis and a mirror of x (a symmetric category keeps its z half: the mirror only)."""
+        turns = 0 if self.symmetric else int(self.rng.integers(4))
+        return turns, bool(self.rng.integers(2))
 
     def content(self, index: int | None = None) -> Crop:
         """A crop of a content shape (random one unless ``index``)."""
@@ -195,19 +218,24 @@ class CropSampler:
             index = int(self.rng.integers(len(self.contents)))
         coarse = self.contents[index]
         lo, hi = self._box(coarse, self._content_surface[index])
-        return self._coarse(coarse, lo, hi)
+        return self._crop(*self._coarse(coarse, lo, hi))
 
     def random_style(self) -> int:
         return int(self.rng.integers(len(self.styles)))
 
     def style(self, index: int) -> Crop:
-        """A crop of style ``index``: its coarse input, targets, colours and masks."""
+        """A crop of style ``index``: its coarse input, targets, colours and masks (in a
+        random orientation when the sampler augments)."""
         s = self.styles[index]
         lo, hi = self._box(s.coarse, self._surface[index])
-        crop = self._coarse(s.coarse, lo, hi)
-        fine, _ = crop_box(s.target_fine, UPSAMPLE * lo, UPSAMPLE * hi)
-        half, _ = crop_box(s.target_half, 4 * lo, 4 * hi)
-        colors, _ = crop_box(s.colors, UPSAMPLE * lo, UPSAMPLE * hi)
+        arrays = [*self._coarse(s.coarse, lo, hi),
+                  crop_box(s.target_fine, UPSAMPLE * lo, UPSAMPLE * hi)[0],
+                  crop_box(s.target_half, 4 * lo, 4 * hi)[0],
+                  crop_box(s.colors, UPSAMPLE * lo, UPSAMPLE * hi)[0]]
+        if self.augment:
+            arrays = orient(arrays, *self._orientation())
+        box, padded, fine, half, colors = arrays
+        crop = self._crop(box, padded)
         crop.style = torch.tensor([index], device=self.device)
         crop.target_fine = self._tensor(fine)[None, None]
         crop.target_half = self._tensor(half)[None, None]

@@ -96,8 +96,11 @@ class Phase:
                 "opt_d": self.opt_d.state_dict()}
 
     def load(self, models: dict, training: dict) -> None:
+        """Everything from a checkpoint; discriminators stored as None (a preset upgrade,
+        ``trainer.upgrade_preset``) keep their new weights and optimizer."""
         self.generator.load_state_dict(models[f"{self.name}_generator"])
         self.codes.load_state_dict(models[f"{self.name}_codes"])
-        self.dis.load_state_dict(training["discriminators"])
         self.opt_g.load_state_dict(training["opt_g"])
-        self.opt_d.load_state_dict(training["opt_d"])
+        if training["discriminators"] is not None:
+            self.dis.load_state_dict(training["discriminators"])
+            self.opt_d.load_state_dict(training["opt_d"])

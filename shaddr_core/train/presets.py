@@ -32,6 +32,8 @@ class TrainPreset:
     bounding box plus ``crop_margin``)."""
     crop_margin: int = 2
     """Coarse voxels around a whole shape's bounding box (2 = the paper's 16 fine voxels)."""
+    augment: bool = False
+    """Style crops in random orientations (quarter turns about the vertical, a mirror)."""
     geometry_steps: int = 40_000
     """Iterations of the geometry phase (one = a D step, a G step, reconstruction steps)."""
     texture_steps: int = 40_000
@@ -120,16 +122,18 @@ _CPU_TEXTURE = GeneratorConfig(
 CPU = TrainPreset(
     name="cpu",
     # Trains on 2 CPU cores in hours and runs a 256^3 shape in under a second on them: narrow
-    # generators, d = 8 discriminators capped at 32 channels, 6^3 coarse crops (48^3 fine)
-    # with surface, bf16, a reconstruction warm-up and Adam 2e-4 / (0.5, 0.999) (the
-    # suggestions of facts.md section 3).
+    # generators, d = 16 discriminators capped at 64 channels, 6^3 coarse crops (48^3 fine)
+    # with surface, style crops in random orientations (8 exemplars are few), bf16, a
+    # reconstruction warm-up and Adam 2e-4 / (0.5, 0.999) (the suggestions of facts.md
+    # section 3).
     geometry=_CPU_GEOMETRY,
     texture=_CPU_TEXTURE,
-    geometry_discriminator=DiscriminatorConfig(width=8, max_channels=32),
+    geometry_discriminator=DiscriminatorConfig(width=16, max_channels=64),
     texture_discriminator=DiscriminatorConfig(width=16, max_channels=64),
     crop=6,
-    geometry_steps=12_000,
-    texture_steps=6000,
+    augment=True,
+    geometry_steps=26_000,
+    texture_steps=9000,
     warmup_steps=1000,
     recon_steps=2,
     recon_steps_after=1,

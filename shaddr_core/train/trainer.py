@@ -10,7 +10,7 @@ from __future__ import annotations
 import json
 import logging
 import time
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, fields, replace
 from pathlib import Path
 
 import numpy as np
@@ -135,7 +135,7 @@ class _Run:
         self.sampler = CropSampler(
             styles, mine, phase.halo, self.preset.crop, self.preset.crop_margin,
             mask_dilation=1 if job.category.coarse == 32 else 0, rng=rng, device=d.device,
-            symmetric=job.category.symmetric)
+            symmetric=job.category.symmetric, augment=self.preset.augment)
         self.log = None
         if d.main:
             self.log = LossLog(job.out_dir / f"losses_{phase.name}.csv", phase.loss_names,
@@ -234,6 +234,31 @@ def _open_checkpoint(job: TrainJob, style_names: list[str], world: int) -> dict:
     return ckpt
 
 
+def upgrade_preset(ckpt: dict, preset: TrainPreset, path: Path) -> TrainPreset:
+    """Continue a run with its preset as it is defined now (the same name): the networks must
+    be unchanged; changed discriminators start anew, with new optimizer state. Modifies
+    ``ckpt`` and returns ``preset``; raises CheckpointError for changed networks."""
+    old = TrainPreset.from_dict(ckpt["preset"])
+    for name in ("geometry", "texture", "multiresolution"):
+        if getattr(old, name) != getattr(preset, name):
+            raise CheckpointError(path, f"the {preset.name} preset's {name} networks changed "
+                                        "since this run started; resume without --preset or "
+                                        "start a new run")
+    changed = [f.name for f in fields(TrainPreset)
+               if getattr(old, f.name) != getattr(preset, f.name)]
+    log.warning("the %s preset changed since this run started (%s): continuing with it now",
+                preset.name, ", ".join(changed))
+    for phase, key in (("geometry", "geometry_discriminator"),
+                       ("texture", "texture_discriminator")):
+        state = ckpt["phases"].get(phase)
+        if key in changed and state is not None:
+            log.warning("%s phase: new discriminators (%s -> %s)", phase, getattr(old, key),
+                        getattr(preset, key))
+            state["training"]["discriminators"] = state["training"]["opt_d"] = None
+    ckpt["preset"] = preset.to_dict()
+    return preset
+
+
 def train(job: TrainJob) -> Path:
     """Run ``job``; returns the checkpoint path. Raises ShaddrError subclasses for bad input."""
     d = ddp.setup(job.device)
@@ -252,6 +277,8 @@ def _train(job: TrainJob, d: ddp.Dist) -> Path:
     names = [s.name for s in styles]
     ckpt = _open_checkpoint(job, names, d.world)
     preset = TrainPreset.from_dict(ckpt["preset"])
+    if job.resume and job.preset_given and job.preset != preset:
+        preset = upgrade_preset(ckpt, job.preset, job.out_dir / CHECKPOINT_NAME)
     if job.bf16 is not None and job.bf16 != preset.bf16:
         preset = replace(preset, bf16=job.bf16)
         log.info("precision: %s", "bf16" if job.bf16 else "fp32")
