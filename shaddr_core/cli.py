@@ -237,8 +237,9 @@ def _add_evaluate(sub) -> None:
     p.add_argument("--patches", type=int, default=1000, metavar="N",
                    help="surface (and facade) patches per output (default 1000)")
     p.add_argument("--candidates", type=int, default=2000, metavar="N",
-                   help="candidate patches per style, on its surface and on its walls each "
-                        "(default 2000)")
+                   help="sampled patches per style for the F-score and the plain walls, on "
+                        "its surface and on its walls each (default 2000; IoU uses every "
+                        "distinct surface patch)")
     p.add_argument("--seed", type=int, default=0, help="patch sampling seed (default 0)")
     p.add_argument("--json", action="store_true", help="print the figures as JSON")
     p.add_argument("--out", type=Path, default=None,

@@ -9,7 +9,8 @@ style that has a ground truth (the bundled styles of the procedural catalogue), 
 - ``ground_truth``: the content's massing built in the style (the ceiling).
 
 and each output is scored with ``metrics``: Strict- and Loose-IoU against the input; LP-IoU
-and LP-F-score (0.95) against patches of all style shapes; LP-IoU at 0.98 over facade patches,
+and LP-F-score (0.95) against patches of all style shapes (IoU: every distinct surface patch,
+as DECOR-GAN); LP-IoU at 0.98 over facade patches,
 and the share of facade patches that carry detail (are no plain wall) and match at 0.98;
 Div-IoU / Div-F-score over the outputs of each content shape; IoU with the ground truth and
 detail precision / recall; and a texture distance: the colour histogram of the output's
@@ -59,7 +60,8 @@ class EvalSettings:
     n_facade: int = 1000
     """Facade patches per output."""
     n_candidates: int = 2000
-    """Candidate patches per style shape on its surface, and as many on its walls."""
+    """Sampled patches per style shape on its surface, and as many on its walls, for the
+    F-score and the plain-wall test (IoU is taken against every distinct surface patch)."""
     seed: int = 0
 
 
