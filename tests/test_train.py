@@ -164,7 +164,7 @@ def test_single_resolution_ablation_trains_without_the_half_output(data, tmp_pat
 
 
 def test_resuming_with_a_changed_preset_continues_with_new_discriminators(data, tmp_path,
-                                                                          one_thread):
+                                                                          one_thread, caplog):
     from dataclasses import replace
 
     from shaddr_core.nets.discriminators import DiscriminatorConfig
@@ -175,11 +175,13 @@ def test_resuming_with_a_changed_preset_continues_with_new_discriminators(data, 
     train(TrainJob(get_category("building"), old, "all", run, data / "content", data / "styles"))
     before = load_checkpoint(run / "checkpoint.pt")
     new = replace(old, geometry_discriminator=DiscriminatorConfig(width=8, max_channels=16),
-                  augment=True)
+                  augment=True, lr=old.lr / 2)
     train(TrainJob(get_category("building"), new, "geometry", run, data / "content",
                    data / "styles", steps=6, resume=True, preset_given=True))
     after = load_checkpoint(run / "checkpoint.pt")
     assert TrainPreset.from_dict(after["preset"]) == new
+    for opt in ("opt_g", "opt_d"):
+        assert after["phases"]["geometry"]["training"][opt]["param_groups"][0]["lr"] == new.lr
     geometry = after["phases"]["geometry"]
     assert geometry["step"] == 6
     widths = [v.shape[0] for k, v in geometry["training"]["discriminators"].items()
@@ -192,6 +194,12 @@ def test_resuming_with_a_changed_preset_continues_with_new_discriminators(data, 
         train(TrainJob(get_category("building"), wider, "geometry", run, data / "content",
                        data / "styles", steps=8, resume=True, preset_given=True))
     assert load_checkpoint(run / "checkpoint.pt")["phases"]["geometry"]["step"] == 6
+    # the texture phase then continues on the moved geometry, and says so
+    with caplog.at_level("WARNING", logger="shaddr_core.train.trainer"):
+        train(TrainJob(get_category("building"), new, "texture", run, data / "content",
+                       data / "styles", steps=3, resume=True, preset_given=True))
+    assert "geometry phase moved since the texture phase was saved (step 4 -> 6)" in caplog.text
+    assert load_checkpoint(run / "checkpoint.pt")["phases"]["texture"]["geometry_step"] == 6
 
 
 def _all_tensors_equal(a, b) -> bool:
@@ -293,23 +301,30 @@ def test_orient_turns_about_the_vertical_and_commutes_with_upsampling():
         assert np.array_equal(up, coarse.repeat(8, 0).repeat(8, 1).repeat(8, 2))
 
 
-@pytest.mark.parametrize("symmetric", [False, True])
-def test_augmented_style_crops_are_the_plain_crops_in_one_orientation(symmetric):
+@pytest.mark.parametrize("symmetric,crop", [(False, 5), (True, 5), (False, None)])
+def test_augmented_style_crops_are_the_plain_crops_in_one_orientation(symmetric, crop):
     rng = np.random.default_rng(0)
     occ = np.zeros((K, K, K), bool)
-    occ[8:56, 0:48, 8:56] = rng.random((48, 48, 48)) < 0.7  # no symmetry to confuse
+    occ[8:56, 0:40, 16:48] = rng.random((48, 40, 32)) < 0.7  # no symmetry to confuse
     style = prepare_style(StyleShape("noise", occ, rng.integers(0, 255, (K, K, K, 3), np.uint8)))
-    kw = dict(halo=4, crop=5, margin=2, mask_dilation=1, device=torch.device("cpu"),
+    kw = dict(halo=4, crop=crop, margin=2, mask_dilation=1, device=torch.device("cpu"),
               symmetric=symmetric)
+
+    def grids(c):
+        out = [c.coarse[0, 0], c.target_fine[0, 0], c.target_half[0, 0],
+               c.colors[0].permute(1, 2, 3, 0)]
+        if crop is not None:  # masks of cubes (whole shapes resize theirs unevenly)
+            out += [c.mask_fine[0, 0], c.mask_half[0, 0]]
+        return [g.numpy() for g in out] + [c.coarse_box]
+
     seen = set()
     for seed in range(12):
-        crops = [CropSampler([style], [occ[::8, ::8, ::8]], rng=np.random.default_rng(seed),
-                             augment=augment, **kw).style(0) for augment in (False, True)]
-        grids = [(c.coarse[0, 0].numpy(), c.target_fine[0, 0].numpy(),
-                  c.colors[0].permute(1, 2, 3, 0).numpy()) for c in crops]
+        plain, aug = (grids(CropSampler([style], [occ[::8, ::8, ::8]],
+                                        rng=np.random.default_rng(seed), augment=augment,
+                                        **kw).style(0)) for augment in (False, True))
         match = [(t, m) for t in range(4) for m in (False, True)
-                 if all(np.array_equal(a, b) for a, b in zip(orient(list(grids[0]), t, m),
-                                                             grids[1], strict=True))]
+                 if all(np.array_equal(a, b) for a, b in zip(orient(plain, t, m), aug,
+                                                             strict=True))]
         assert len(match) == 1, "the augmented crop is not one orientation of the plain one"
         seen.add(match[0])
     assert len(seen) > (1 if symmetric else 4)

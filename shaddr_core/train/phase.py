@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import contextlib
+import logging
 from collections.abc import Iterator
 
 import torch
@@ -12,6 +13,8 @@ from shaddr_core.nets import StyleCodes
 from shaddr_core.train import ddp
 from shaddr_core.train.ddp import Dist
 from shaddr_core.train.presets import TrainPreset
+
+log = logging.getLogger(__name__)
 
 
 class GeneratorWithCodes(nn.Module):
@@ -104,3 +107,8 @@ class Phase:
         if training["discriminators"] is not None:
             self.dis.load_state_dict(training["discriminators"])
             self.opt_d.load_state_dict(training["opt_d"])
+        else:
+            log.warning("%s phase: new discriminators (the preset's changed)", self.name)
+        for opt in (self.opt_g, self.opt_d):  # a changed preset's optimizer settings apply
+            for group in opt.param_groups:
+                group["lr"], group["betas"] = self.preset.lr, self.preset.betas

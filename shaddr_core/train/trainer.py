@@ -121,6 +121,12 @@ class _Run:
         self.contents = contents
         state = ckpt["phases"].get(phase.name)
         self.start = state["step"] if state else 0
+        geometry = ckpt["phases"].get("geometry")
+        self.geometry_step = geometry["step"] if geometry else 0  # what texture trains on
+        if state and phase.name == "texture" and state.get("geometry_step") != self.geometry_step:
+            log.warning("the geometry phase moved since the texture phase was saved (step %s "
+                        "-> %d): the texture phase continues on the new geometry",
+                        state.get("geometry_step", "?"), self.geometry_step)
         seq = np.random.SeedSequence([self.preset.seed, d.rank, PHASES.index(phase.name)])
         rng = np.random.default_rng(seq)
         if state:
@@ -149,6 +155,7 @@ class _Run:
         ddp.check_in_sync(self.phase.dis, self.dist, f"the {self.phase.name} discriminators")
         self.ckpt["phases"][self.phase.name] = {
             "step": step,
+            "geometry_step": step if self.phase.name == "geometry" else self.geometry_step,
             "models": self.phase.models_state(),
             "training": self.phase.training_state(),
             "rng": states,
@@ -239,8 +246,9 @@ def upgrade_preset(ckpt: dict, preset: TrainPreset, path: Path) -> TrainPreset:
     be unchanged; changed discriminators start anew, with new optimizer state. Modifies
     ``ckpt`` and returns ``preset``; raises CheckpointError for changed networks."""
     old = TrainPreset.from_dict(ckpt["preset"])
-    for name in ("geometry", "texture", "multiresolution"):
-        if getattr(old, name) != getattr(preset, name):
+    for name, phase in (("geometry", "geometry"), ("multiresolution", "geometry"),
+                        ("texture", "texture")):
+        if getattr(old, name) != getattr(preset, name) and phase in ckpt["phases"]:
             raise CheckpointError(path, f"the {preset.name} preset's {name} networks changed "
                                         "since this run started; resume without --preset or "
                                         "start a new run")
@@ -277,7 +285,7 @@ def _train(job: TrainJob, d: ddp.Dist) -> Path:
     names = [s.name for s in styles]
     ckpt = _open_checkpoint(job, names, d.world)
     preset = TrainPreset.from_dict(ckpt["preset"])
-    if job.resume and job.preset_given and job.preset != preset:
+    if job.preset_given and job.preset != preset:  # a run resumed, or its texture phase
         preset = upgrade_preset(ckpt, job.preset, job.out_dir / CHECKPOINT_NAME)
     if job.bf16 is not None and job.bf16 != preset.bf16:
         preset = replace(preset, bf16=job.bf16)
