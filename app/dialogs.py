@@ -9,6 +9,7 @@ from __future__ import annotations
 import logging
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Literal
 
 from imgui_bundle import imgui
 
@@ -40,6 +41,17 @@ class FileDialog:
     def suffixes(self) -> tuple[str, ...]:
         return MESH_SUFFIXES if self.purpose == "export" else COARSE_SUFFIXES
 
+    def go_to(self, text: str) -> None:
+        """Show the folder typed in the folder field, or say why not."""
+        try:
+            folder = Path(text).expanduser()
+            if not folder.is_dir():
+                raise NotADirectoryError("no such folder")
+        except (OSError, RuntimeError) as exc:  # a name too long, an unknown ~user
+            self.error = f"cannot show {text}: {exc}"
+            return
+        self.folder, self.error = folder, None
+
     def listing(self) -> tuple[list[Path], list[Path]]:
         """Sub-folders and matching files of the folder (hidden ones left out)."""
         try:
@@ -56,7 +68,14 @@ class FileDialog:
         if not self.name.strip():
             self.error = "type or pick a file name"
             return None
-        path = Path(self.name.strip()).expanduser()
+        try:
+            return self._checked(self.name.strip())
+        except (OSError, RuntimeError) as exc:  # a name too long, an unknown ~user
+            self.error = f"not a usable path: {self.name.strip()}: {exc}"
+            return None
+
+    def _checked(self, name: str) -> Path | None:
+        path = Path(name).expanduser()
         path = path if path.is_absolute() else self.folder / path
         if path.suffix.lower() not in self.suffixes:
             if self.purpose == "open":
@@ -73,14 +92,32 @@ class FileDialog:
 
 
 @dataclass
+class Pending:
+    """An action that closes or replaces the sculpt: 'quit', 'new' or 'open' (``path``, as the
+    document or as a template)."""
+
+    action: Literal["quit", "new", "open"]
+    path: Path | None = None
+    as_document: bool = True
+
+    def describe(self) -> str:
+        """'quitting', 'a new shape' or 'opening NAME'."""
+        if self.action == "open":
+            return f"opening {self.path.name if self.path else '?'}"
+        return "quitting" if self.action == "quit" else "a new shape"
+
+
+@dataclass
 class Dialogs:
     """Which modal is up. One at a time; messages queue in ``AppState.messages``."""
 
     file: FileDialog | None = None
     restore: CoarseShape | None = None
     """The autosaved grid on offer at start-up."""
-    unsaved: bool = False
-    quit_after_save: bool = False
+    unsaved: Pending | None = None
+    """The action waiting on the unsaved-changes question."""
+    after_save: Pending | None = None
+    """The action to carry out once the save dialog has saved."""
     _opened: set[str] = field(default_factory=set)
 
     def start_file(self, purpose: str, state: AppState) -> None:
@@ -112,23 +149,55 @@ def _enter() -> bool:
     return imgui.is_key_pressed(imgui.Key.enter) or imgui.is_key_pressed(imgui.Key.keypad_enter)
 
 
-def request_quit(state: AppState, dialogs: Dialogs) -> None:
-    """Quit now if nothing is unsaved, else ask first."""
+def request(state: AppState, dialogs: Dialogs, pending: Pending) -> None:
+    """Carry out an action that closes or replaces the sculpt now if nothing is unsaved, else
+    ask first."""
     if state.editor.dirty:
-        log.info("unsaved changes: asking before quitting")
-        dialogs.unsaved = True
+        log.info("unsaved changes: asking before %s", pending.describe())
+        dialogs.unsaved = pending
     else:
-        st.drop_autosave(state)
+        carry_out(state, dialogs, pending)
+
+
+def request_quit(state: AppState, dialogs: Dialogs) -> None:
+    """Quit now if nothing is unsaved, else ask first (the close button, Ctrl+Q)."""
+    request(state, dialogs, Pending("quit"))
+
+
+def carry_out(state: AppState, dialogs: Dialogs, pending: Pending) -> None:
+    """Do the action, unsaved changes or not. Quitting keeps the autosave when the sculpt is
+    unsaved or the autosave's offer is not answered yet."""
+    if pending.action == "quit":
+        if not state.editor.dirty and dialogs.restore is None:
+            st.drop_autosave(state)
         state.should_exit = True
+    elif pending.action == "new":
+        st.new_shape(state)
+    elif pending.action == "open" and pending.path is not None:
+        st.open_shape(state, pending.path, pending.as_document)
+    else:
+        raise ValueError(f"not an action: {pending}")
 
 
-def save(state: AppState, dialogs: Dialogs, save_as: bool = False) -> None:
-    """Save to the document's file, or ask where when there is none (or ``save_as``)."""
+def save(state: AppState, dialogs: Dialogs, save_as: bool = False,
+         then: Pending | None = None) -> None:
+    """Save to the document's file, or ask where when there is none, for ``save_as``, or when
+    that save failed while ``then`` waits on it; carry out ``then`` once saved."""
     if state.document is not None and not save_as:
         if st.save_shape(state, state.document):
-            st.drop_autosave(state)
-    else:
-        dialogs.start_file("save", state)
+            saved(state, dialogs, then)
+            return
+        if then is None:
+            return
+    dialogs.after_save = then
+    dialogs.start_file("save", state)
+
+
+def saved(state: AppState, dialogs: Dialogs, then: Pending | None) -> None:
+    """After a successful save: the autosave is not needed; carry out what waited on it."""
+    st.drop_autosave(state)
+    if then is not None:
+        carry_out(state, dialogs, then)
 
 
 def _file_gui(state: AppState, dialogs: Dialogs) -> None:
@@ -144,8 +213,8 @@ def _file_gui(state: AppState, dialogs: Dialogs) -> None:
     imgui.set_next_item_width(520)
     changed, text = imgui.input_text("##folder", str(fd.folder),
                                      imgui.InputTextFlags_.enter_returns_true)
-    if changed and Path(text).expanduser().is_dir():
-        fd.folder = Path(text).expanduser()
+    if changed:
+        fd.go_to(text)
     folders, files = fd.listing()
     imgui.begin_child("##listing", imgui.ImVec2(560, 260), imgui.ChildFlags_.borders)
     for p in folders:
@@ -171,25 +240,27 @@ def _file_gui(state: AppState, dialogs: Dialogs) -> None:
         path = fd.chosen()
         if path is not None:
             _close(_FILE, dialogs)
-            dialogs.file = None
-            _do_file(state, dialogs, fd.purpose, path)
+            do_file(state, dialogs, fd.purpose, path)
     elif cancel:
         _close(_FILE, dialogs)
         dialogs.file = None
-        dialogs.quit_after_save = False
+        dialogs.after_save = None
     imgui.end_popup()
 
 
-def _do_file(state: AppState, dialogs: Dialogs, purpose: str, path: Path) -> None:
+def do_file(state: AppState, dialogs: Dialogs, purpose: str, path: Path) -> None:
+    """What the file chooser's button does with the chosen path (the chooser closes)."""
+    dialogs.file = None
+    then, dialogs.after_save = dialogs.after_save, None
     if purpose == "open":
-        st.open_shape(state, path)
+        request(state, dialogs, Pending("open", path))
     elif purpose == "export":
         st.export_result(state, path)
     elif st.save_shape(state, path):
-        st.drop_autosave(state)
-        if dialogs.quit_after_save:
-            state.should_exit = True
-    dialogs.quit_after_save = False
+        saved(state, dialogs, then)
+    elif then is not None:  # ask again, so that what waits on the save is not dropped
+        dialogs.after_save = then
+        dialogs.start_file("save", state)
 
 
 def _restore_gui(state: AppState, dialogs: Dialogs) -> None:
@@ -212,21 +283,27 @@ def _restore_gui(state: AppState, dialogs: Dialogs) -> None:
 def _unsaved_gui(state: AppState, dialogs: Dialogs) -> None:
     if not _modal(_UNSAVED, dialogs):
         return
+    pending = dialogs.unsaved
     imgui.text("The sculpt has changes that are not saved to a file.")
-    imgui.text("Quitting without saving keeps them in the autosave, offered at the next start.")
-    if imgui.button("Save..."):
-        dialogs.unsaved = False
+    if pending.action == "quit":
+        imgui.text("Quitting without saving keeps them in the autosave, offered at the next "
+                   "start.")
+    else:
+        what = pending.describe()
+        imgui.text(f"{what[0].upper()}{what[1:]} replaces them; Undo brings them back until "
+                   "you quit.")
+    if imgui.button("Save" if state.document is not None else "Save..."):
+        dialogs.unsaved = None
         _close(_UNSAVED, dialogs)
-        dialogs.quit_after_save = True
-        dialogs.start_file("save", state)
+        save(state, dialogs, then=pending)
     imgui.same_line()
-    if imgui.button("Quit without saving"):
-        state.should_exit = True
-        dialogs.unsaved = False
+    if imgui.button("Quit without saving" if pending.action == "quit" else "Discard changes"):
+        dialogs.unsaved = None
         _close(_UNSAVED, dialogs)
+        carry_out(state, dialogs, pending)
     imgui.same_line()
     if imgui.button("Cancel") or imgui.is_key_pressed(imgui.Key.escape):
-        dialogs.unsaved = False
+        dialogs.unsaved = None
         _close(_UNSAVED, dialogs)
     imgui.end_popup()
 
@@ -249,7 +326,7 @@ def gui(state: AppState, dialogs: Dialogs) -> None:
         _message_gui(state, dialogs)
     elif dialogs.restore is not None:
         _restore_gui(state, dialogs)
-    elif dialogs.unsaved:
+    elif dialogs.unsaved is not None:
         _unsaved_gui(state, dialogs)
     elif dialogs.file is not None:
         _file_gui(state, dialogs)
@@ -257,5 +334,5 @@ def gui(state: AppState, dialogs: Dialogs) -> None:
 
 def any_open(dialogs: Dialogs, state: AppState) -> bool:
     """Whether a modal is up (the 3D panes then take no input)."""
-    return bool(state.messages) or dialogs.restore is not None or dialogs.unsaved \
+    return bool(state.messages) or dialogs.restore is not None or dialogs.unsaved is not None \
         or dialogs.file is not None

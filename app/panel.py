@@ -60,7 +60,7 @@ def _texture(ctx: moderngl.Context, path: Path) -> moderngl.Texture | None:
 
 def _files(state: AppState, dialogs: Dialogs, templates: list[Path]) -> None:
     if imgui.button("New"):
-        st.new_shape(state)
+        dlg.request(state, dialogs, dlg.Pending("new"))
     imgui.same_line()
     if imgui.button("Open..."):
         dialogs.start_file("open", state)
@@ -84,7 +84,7 @@ def _files(state: AppState, dialogs: Dialogs, templates: list[Path]) -> None:
             if imgui.is_item_hovered():
                 imgui.set_tooltip(f"open the template {path.name}")
             if clicked:
-                st.open_shape(state, path, as_document=False)
+                dlg.request(state, dialogs, dlg.Pending("open", path, as_document=False))
 
 
 def _editing(state: AppState, ptr: Pointer) -> None:

@@ -19,7 +19,7 @@ from app.editor import Box, Editor, bounding_box_of
 from shaddr_core import paths
 from shaddr_core.categories import Category
 from shaddr_core.errors import ShaddrError
-from shaddr_core.formats import COARSE_SUFFIXES, load_coarse, save_coarse
+from shaddr_core.formats import COARSE_SUFFIXES, drops_labels, load_coarse, save_coarse
 from shaddr_core.formats.mesh import export_mesh
 from shaddr_core.shapes import CoarseShape, Mesh
 from shaddr_core.style_field import StyleField
@@ -269,11 +269,12 @@ def _shape(state: AppState) -> CoarseShape:
 
 
 def read_autosave(state: AppState) -> CoarseShape | None:
-    """The autosaved sculpt if there is one that differs from the sculpt now open."""
+    """The autosaved sculpt if there is one that is not empty and differs from the sculpt now
+    open."""
     if not state.autosave_path.is_file():
         return None
     shape = read_shape(state, state.autosave_path)
-    if shape is None:
+    if shape is None or not shape.occupancy.any():
         return None
     grid, labels = shape.occupancy, shape.labels
     if np.array_equal(grid, state.editor.grid) and \
@@ -301,7 +302,7 @@ def read_shape(state: AppState, path: Path) -> CoarseShape | None:
     file has none or names a style this model lacks, which a message then says), or None
     with a message saying why not."""
     try:
-        shape = load_coarse(path, state.category.name)
+        shape = load_coarse(path, state.category.name, allow_empty=True)
     except ShaddrError as exc:
         tell(state, f"cannot open: {exc}")
         return None
@@ -354,11 +355,18 @@ def new_shape(state: AppState) -> None:
 
 
 def save_shape(state: AppState, path: Path) -> bool:
-    """Save the sculpt; False, with a message, on failure."""
+    """Save the sculpt; False, with a message, on failure. A format that cannot keep the
+    style labels (.binvox) saves the voxels, says so, and leaves the sculpt unsaved: the
+    labels stay in the autosave."""
+    shape = _shape(state)
     try:
-        save_coarse(path, _shape(state), state.category.name)
+        save_coarse(path, shape, state.category.name)
     except ShaddrError as exc:
         tell(state, f"cannot save: {exc}")
+        return False
+    if drops_labels(path, shape):
+        tell(state, f"saved {path} without its style labels ({path.suffix} keeps none): save "
+                    f"as .npz or .vox to keep them")
         return False
     state.editor.mark_saved()
     state.document = path

@@ -268,7 +268,7 @@ def _upload(state: AppState, viewport: Viewport, ptr: Pointer) -> None:
 
 def _ask(state: AppState, dialogs: dlg.Dialogs, ask: str) -> None:
     if ask == "new":
-        st.new_shape(state)
+        dlg.request(state, dialogs, dlg.Pending("new"))
     elif ask == "save":
         dlg.save(state, dialogs)
     elif ask == "quit":

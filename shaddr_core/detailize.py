@@ -442,6 +442,11 @@ def detailize_file(source: str | Path, target: str | Path, category: str,
     if suffix not in (*MESH_SUFFIXES, ".npz"):
         raise VoxelFileError(target, f"unsupported output {suffix or '(none)'}; expected one "
                                      f"of {', '.join((*MESH_SUFFIXES, '.npz'))}")
+    if target.resolve() == source.resolve():
+        raise VoxelFileError(target, "is the input: writing the result there would replace "
+                                     "the coarse shape; choose another output")
+    if not target.parent.is_dir():
+        raise VoxelFileError(target, f"cannot write: no folder {target.parent}")
     timings: dict[str, float] = {}
     with tqdm(total=4, desc="detailize", unit="step", leave=False) as bar:
         t = time.perf_counter()

@@ -17,7 +17,14 @@ from tqdm import tqdm
 
 from shaddr_core import paths
 from shaddr_core.detailize import Detailizer, load_detailizer
-from shaddr_core.preview import View, contact_sheet, render_coarse, render_mesh, save_png
+from shaddr_core.preview import (
+    View,
+    contact_sheet,
+    png_output,
+    render_coarse,
+    render_mesh,
+    save_png,
+)
 from shaddr_core.shapes import CoarseShape
 from shaddr_core.style_field import StyleField
 from shaddr_core.style_library import list_styles
@@ -63,6 +70,7 @@ def gallery(category: str, output: Path, checkpoint: Path | None = None,
     first ``shapes`` test shapes of ``content`` (default: the prepared data)."""
     from shaddr_core.evaluate import load_test_shapes
 
+    png_output(output)
     detailizer = load_detailizer(category, checkpoint)
     names = detailizer.style_names or [f"style {i + 1}" for i in range(detailizer.n_styles)]
     tests = load_test_shapes(content or paths.default_data_dir(category), category, shapes)

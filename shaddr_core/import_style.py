@@ -52,6 +52,8 @@ log = logging.getLogger(__name__)
 MESH_SUFFIXES = (".obj", ".glb", ".gltf", ".ply")
 DEFAULT_COLOR = (180, 180, 180)
 """Colour of a part with no texture, colours or material colour."""
+MIN_RESOLUTION = 8
+"""Smallest grid side a mesh is voxelized at."""
 SPACING = 0.4
 """Largest distance between neighbouring surface samples, in voxels."""
 CHUNK = 1 << 20
@@ -309,8 +311,8 @@ def voxelize_parts(
 
     returns : occupancy (K, K, K) bool, colors (K, K, K, 3) uint8
     """
-    if resolution < 8:
-        raise GridError(f"resolution: expected at least 8, got {resolution}")
+    if resolution < MIN_RESOLUTION:
+        raise GridError(f"resolution: expected at least {MIN_RESOLUTION}, got {resolution}")
     margin = max(1, resolution // 32)
     parts = _normalise(parts, resolution, margin, up)
     steps = tqdm(total=3, desc=f"voxelizing at {resolution}^3", unit="step",
@@ -341,10 +343,22 @@ def mesh_to_style(
 ) -> StyleShape:
     """Read a mesh file and voxelize it into a StyleShape named ``name``."""
     path = Path(path)
+    check_settings(resolution, close_gaps)
     parts = load_mesh_parts(path)
-    occupancy, colors = voxelize_parts(parts, resolution, up, close_gaps)
+    try:
+        occupancy, colors = voxelize_parts(parts, resolution, up, close_gaps)
+    except GridError as exc:
+        raise VoxelFileError(path, str(exc)) from None
     meta = {"source": path.name, "imported": True, "up": up, "close_gaps": close_gaps}
     return StyleShape(name=name, occupancy=occupancy, colors=colors, meta=meta)
+
+
+def check_settings(resolution: int, close_gaps: int) -> None:
+    """ShaddrError for a grid side or gap closing that cannot be voxelized at."""
+    if resolution < MIN_RESOLUTION:
+        raise ShaddrError(f"resolution: expected at least {MIN_RESOLUTION}, got {resolution}")
+    if close_gaps < 0:
+        raise ShaddrError(f"close gaps: expected 0 or more voxels, got {close_gaps}")
 
 
 def check_name(name: str) -> str:
@@ -375,7 +389,8 @@ def import_style(
 
     cat = get_category(category)
     check_name(name)
-    resolution = resolution or cat.fine
+    resolution = cat.fine if resolution is None else resolution
+    check_settings(resolution, close_gaps)
     for style in list_styles(category):
         if style.name == name and (style.bundled or not overwrite):
             where = "a bundled style" if style.bundled else f"{style.path} (use --force)"

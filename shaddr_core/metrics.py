@@ -258,13 +258,18 @@ def _distinct_rows(rows: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 class PatchSet:
     """Patches ready for matching: their distinct occupancy rows and distinct (edges, near
     edges) rows as 0/1 float32, so identical patches (plain walls, repeated windows) are scored
-    once and every score is a matrix product.
+    once and every score is a matrix product. ``occupancy=False`` keeps the edges only (the
+    F-score candidates: their IoU goes through ``SizeSortedPatches``), two thirds of the memory.
     """
 
-    def __init__(self, patches: Patches) -> None:
-        first, self.occupancy_index = _distinct_rows(patches.occupancy)
-        self.occupancy = patches.occupancy[first].astype(np.float32)  # (u, P)
-        self.occupancy_size = self.occupancy.sum(1)  # (u,)
+    def __init__(self, patches: Patches, occupancy: bool = True) -> None:
+        self.occupancy: np.ndarray | None = None
+        self.occupancy_size: np.ndarray | None = None
+        self.occupancy_index: np.ndarray | None = None
+        if occupancy:
+            first, self.occupancy_index = _distinct_rows(patches.occupancy)
+            self.occupancy = patches.occupancy[first].astype(np.float32)  # (u, P)
+            self.occupancy_size = self.occupancy.sum(1)  # (u,)
         first, self.edge_index = _distinct_rows(
             np.concatenate([patches.edges, patches.near_edges], axis=1))
         self.edges = patches.edges[first].astype(np.float32)  # (w, P)
@@ -345,31 +350,32 @@ class SizeSortedPatches:
 
 
 def best_iou_above(query: PatchSet, candidates: SizeSortedPatches,
-                   threshold: float = LP_THRESHOLD, chunk: int = 64,
-                   block: int = 8192) -> np.ndarray:
+                   threshold: float = LP_THRESHOLD, block: int = 2048) -> np.ndarray:
     """For every query patch, its best IoU against the candidates: exact where it is at least
     ``threshold``, a lower bound (possibly 0) below.
 
-    Queries go in chunks of similar size; a chunk meets only candidates whose voxel count lies
-    within a factor ``threshold`` of its queries' counts, since IoU <= min / max of the counts.
+    IoU <= min / max of the voxel counts, so a block of candidates of similar size (they are
+    sorted by it) meets only the queries whose counts lie within a factor ``threshold`` of the
+    block's; each block becomes float once.
     returns : (n,) float32
     """
-    q, q_size = query.occupancy, query.occupancy_size
+    order = np.argsort(query.occupancy_size, kind="stable")
+    q, q_size = query.occupancy[order], query.occupancy_size[order]
     best = np.zeros(len(q), np.float32)
-    order = np.argsort(q_size, kind="stable")
     margin = 1e-4  # keep the band's ends inclusive under float rounding
-    for s in range(0, len(order), chunk):
-        idx = order[s:s + chunk]
-        lo = np.searchsorted(candidates.sizes, q_size[idx].min() * threshold - margin, "left")
-        hi = np.searchsorted(candidates.sizes, q_size[idx].max() / threshold + margin, "right")
-        rows, sizes = q[idx], q_size[idx][:, None]
-        for b in range(lo, hi, block):
-            c = candidates.rows[b:min(b + block, hi)].astype(np.float32)
-            inter = rows @ c.T
-            union = sizes + candidates.sizes[None, b:b + len(c)] - inter
-            score = np.where(union > 0, inter / np.maximum(union, 1), 1.0)
-            best[idx] = np.maximum(best[idx], score.max(1))
-    return best[query.occupancy_index]
+    for b in range(0, len(candidates), block):
+        sizes = candidates.sizes[b:b + block]
+        lo = np.searchsorted(q_size, float(sizes[0]) * threshold - margin, "left")
+        hi = np.searchsorted(q_size, float(sizes[-1]) / threshold + margin, "right")
+        if lo >= hi:
+            continue
+        inter = q[lo:hi] @ candidates.rows[b:b + block].astype(np.float32).T
+        union = q_size[lo:hi, None] + sizes[None, :] - inter
+        score = np.where(union > 0, inter / np.maximum(union, 1), 1.0)
+        best[lo:hi] = np.maximum(best[lo:hi], score.max(1))
+    unsorted = np.empty_like(best)
+    unsorted[order] = best
+    return unsorted[query.occupancy_index]
 
 
 def wall_points(occ: np.ndarray) -> np.ndarray:
@@ -408,14 +414,14 @@ class StylePatchBank:
             rng = np.random.default_rng([seed, i])
             centres = np.concatenate([sample_points(surface_voxels(occ), n_candidates, rng),
                                       sample_points(wall_points(occ), n_candidates, rng)])
-            self.styles.append(PatchSet(cut_patches(occ, centres, size)))
+            self.styles.append(PatchSet(cut_patches(occ, centres, size), occupancy=False))
             form = upsample_nearest(downsample_max(occ, factor), factor)
             plain.append(cut_patches(form, sample_points(wall_points(form), n_candidates, rng),
                                      size))
         self.plain = PatchSet(Patches(*(np.concatenate([getattr(p, f) for p in plain])
                                         for f in ("occupancy", "edges", "near_edges"))))
         log.debug("patch bank: distinct surface patches per style %s, sampled %s, plain %d",
-                  [len(p) for p in self.dense], [len(p.occupancy) for p in self.styles],
+                  [len(p) for p in self.dense], [len(p.edges) for p in self.styles],
                   len(self.plain.occupancy))
 
     def best_iou(self, query: PatchSet) -> np.ndarray:

@@ -15,6 +15,7 @@ from __future__ import annotations
 import functools
 import logging
 import zipfile
+import zlib
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
@@ -23,6 +24,7 @@ import numpy as np
 from PIL import Image, ImageDraw
 
 from shaddr_core.errors import GridError, ShaddrError, VoxelFileError
+from shaddr_core.formats.files import check_suffix
 from shaddr_core.shapes import CoarseShape, Mesh, StyleShape, check_grid
 
 log = logging.getLogger(__name__)
@@ -468,10 +470,20 @@ def contact_sheet(images: list[np.ndarray], titles: list[str], columns: int = 4,
     return sheet
 
 
+def png_output(path: Path) -> Path:
+    """``path`` checked as a PNG to write, its folder made (before any work goes into it)."""
+    path = Path(path)
+    check_suffix(path, (".png",))
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise VoxelFileError(path, f"cannot write PNG: {exc}") from exc
+    return path
+
+
 def save_png(image: np.ndarray, path: Path) -> Path:
     """Write an (h, w, 3) uint8 picture as PNG, making the folder; returns ``path``."""
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
+    path = png_output(path)
     try:
         Image.fromarray(np.asarray(image, np.uint8)).save(path, format="PNG")
     except OSError as exc:
@@ -486,11 +498,12 @@ def render_file(
 
     returns : (height, width, 3) uint8
     """
-    from shaddr_core.formats import load_coarse
+    from shaddr_core.formats import COARSE_SUFFIXES, load_coarse
     from shaddr_core.formats.npz import load_style
     from shaddr_core.import_style import MESH_SUFFIXES, load_mesh_parts
 
     path = Path(path)
+    check_suffix(path, (*COARSE_SUFFIXES, *MESH_SUFFIXES))
     suffix = path.suffix.lower()
     if suffix in MESH_SUFFIXES:
         return render_parts(load_mesh_parts(path), size, view)
@@ -507,13 +520,14 @@ def _is_style_npz(path: Path) -> bool:
     try:
         with np.load(path, allow_pickle=False) as archive:
             return "format" in archive.files and str(archive["format"]) == STYLE_FORMAT
-    except (OSError, ValueError, EOFError, zipfile.BadZipFile):
+    except (OSError, ValueError, EOFError, zipfile.BadZipFile, zlib.error):
         return False
 
 
 def show(path: Path, output: Path, size: tuple[int, int] = (512, 512),
          view: View = DEFAULT_VIEW) -> Path:
     """``shaddr-core show``: render ``path`` to the PNG ``output``; returns ``output``."""
+    png_output(output)
     image = render_file(path, size, view)
     log.info("rendered %s -> %s (%dx%d)", path, output, size[0], size[1])
     return save_png(image, output)

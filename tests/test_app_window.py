@@ -419,6 +419,11 @@ def test_autosave_is_offered_back_and_quitting_with_changes_asks(app, shape_file
         assert second.proc.poll() is None  # still there, asking
         second.key("Escape")
         second.wait_log("dialog closed: unsaved", mark)
+        mark = second.mark()
+        second.key("ctrl+n")  # a new shape would replace the restored edit: asked too
+        second.wait_log("unsaved changes: asking before a new shape", mark)
+        second.key("Escape")
+        second.wait_log("dialog closed: unsaved", mark)
         second.key("ctrl+z")  # undo the restore: back to the file as opened, nothing unsaved
         time.sleep(0.5)
         second.key("ctrl+q")

@@ -174,6 +174,13 @@ def test_detailize_command_reports_bad_input_in_one_line(building_model, tmp_pat
     assert main(["detailize", str(source), "--category", "building", "-o",
                  str(tmp_path / "x.stl"), "--checkpoint", str(building_model)]) == 1
     assert "x.stl" in capsys.readouterr().err
+    before = source.read_bytes()
+    assert main(["detailize", str(source), "--category", "building", "-o",
+                 str(tmp_path / "." / "house.npz"), "--checkpoint", str(building_model)]) == 1
+    assert "is the input" in capsys.readouterr().err and source.read_bytes() == before
+    assert main(["detailize", str(source), "--category", "building", "-o",
+                 str(tmp_path / "no" / "x.glb"), "--checkpoint", str(building_model)]) == 1
+    assert "no folder" in capsys.readouterr().err
 
 
 def test_gallery_is_a_grid_of_inputs_by_styles(building_model, tmp_path, monkeypatch):

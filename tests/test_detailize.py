@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
 import pytest
 import torch
@@ -181,6 +183,44 @@ def test_from_checkpoint_errors_name_the_file(tmp_path):
     _write_model(tmp_path / "small.pt", building)
     with pytest.raises(CheckpointError, match="does not match"):
         Detailizer.from_checkpoint(tmp_path / "small.pt")
+
+
+def _damaged(tmp_path, name: str, change) -> Path:
+    _write_model(tmp_path / "good.pt", CATEGORY)
+    obj = torch.load(tmp_path / "good.pt", weights_only=True)
+    change(obj)
+    torch.save(obj, tmp_path / name)
+    return tmp_path / name
+
+
+@pytest.mark.parametrize("name, change, problem", [
+    ("nostyles.pt", lambda o: o.pop("style_names"), "missing 'style_names'"),
+    ("nosteps.pt", lambda o: o.pop("steps"), "missing 'steps'"),
+    ("nonestyles.pt", lambda o: o.update(style_names=None), "not iterable"),
+    ("flat.pt", lambda o: o["models"].update(geometry_codes=torch.zeros(3, 8)),
+     "'geometry_codes' is not a code table"),
+    ("listed.pt", lambda o: o["models"].update(texture_codes={"table": [[0.0] * 8] * 3}),
+     "'texture_codes' is not a code table"),
+    ("sizes.pt", lambda o: o["preset"]["geometry"].update(backbone_channels=[6]),
+     "size mismatch"),
+])
+def test_a_damaged_model_file_is_one_line_naming_it(tmp_path, name, change, problem):
+    with pytest.raises(CheckpointError) as err:
+        Detailizer.from_checkpoint(_damaged(tmp_path, name, change))
+    text = str(err.value)
+    assert name in text and problem in text and "\n" not in text and len(text) < 400
+
+
+def test_unreadable_files_say_why_in_a_few_words(tmp_path):
+    _write_model(tmp_path / "good.pt", CATEGORY)
+    data = (tmp_path / "good.pt").read_bytes()
+    for name, content, why in (("empty.pt", b"", "the file is empty"),
+                               ("cut.pt", data[: len(data) // 2], "truncated or corrupt"),
+                               ("noise.pt", bytes(range(256)) * 20, "not a checkpoint")):
+        (tmp_path / name).write_bytes(content)
+        with pytest.raises(CheckpointError, match=why) as err:
+            Detailizer.from_checkpoint(tmp_path / name)
+        assert name in str(err.value) and "\n" not in str(err.value)
 
 
 def test_edit_session_meshes_incrementally_and_matches_a_fresh_session():

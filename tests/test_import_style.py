@@ -235,3 +235,19 @@ def test_bad_style_name(tmp_path, monkeypatch):
     for name in ("", "../escape", "a b", ".hidden"):
         with pytest.raises(ShaddrError, match="style name"):
             imp.import_style(tmp_path / "x.glb", "building", name, RES)
+
+
+def test_bad_settings_and_degenerate_meshes_are_named(tmp_path, monkeypatch):
+    monkeypatch.setenv("SHADDR_HOME", str(tmp_path / "home"))
+    mesh = tmp_path / "box.glb"
+    textured_box().export(mesh)
+    with pytest.raises(ShaddrError, match="resolution: expected at least 8, got 0"):
+        imp.import_style(mesh, "building", "zero", resolution=0)  # not the default 256
+    with pytest.raises(ShaddrError, match="close gaps: expected 0 or more"):
+        imp.import_style(mesh, "building", "gaps", RES, close_gaps=-1)
+    point = tmp_path / "point.obj"
+    point.write_text("v 1 1 1\nv 1 1 1\nv 1 1 1\nf 1 2 3\n")
+    with pytest.raises(VoxelFileError, match="nonzero extent") as info:
+        imp.import_style(point, "building", "point", RES)
+    assert "point.obj" in str(info.value)
+    assert not {s.name for s in list_styles("building")} & {"zero", "gaps", "point"}

@@ -112,6 +112,9 @@ def test_best_iou_and_fscore_equal_brute_force(rng):
                               cand.near_edges[j]) for j in range(len(cand)))
         assert iou[i] == pytest.approx(want_iou, abs=1e-6)
         assert f[i] == pytest.approx(want_f, abs=1e-6)
+    edges_only = M.PatchSet(cand, occupancy=False)
+    assert edges_only.occupancy is None
+    np.testing.assert_array_equal(M.best_fscore(M.PatchSet(query), edges_only, chunk=5), f)
 
 
 def test_a_patch_among_the_candidates_scores_one_and_none_scores_zero(rng):
@@ -134,13 +137,32 @@ def test_best_iou_above_is_exact_wherever_it_reaches_the_threshold(rng):
     cand = np.array(flips[:200])
     query = M.PatchSet(M.Patches(*(np.array(flips[200:]),) * 3))
     want = M.best_iou(query, M.PatchSet(M.Patches(cand, cand, cand)))
-    for t in (0.95, 0.98):
-        got = M.best_iou_above(query, M.SizeSortedPatches(cand), threshold=t, chunk=16,
-                               block=32)
+    for t, block in ((0.95, 7), (0.98, 32), (0.95, 1000)):
+        got = M.best_iou_above(query, M.SizeSortedPatches(cand), threshold=t, block=block)
         above = want >= t
         assert 10 < above.sum() < len(want)  # both sides are exercised
         np.testing.assert_allclose(got[above], want[above], atol=1e-6)
         assert np.all(got[~above] <= want[~above] + 1e-6) and np.all(got[~above] < t)
+
+
+def test_best_iou_above_with_sizes_spread_wide_and_odd_rows(rng):
+    # nested patches: IoU between two is the ratio of their sizes, so the band decides it all
+    order = rng.permutation(8**3)
+    nested = np.zeros((120, 8**3), bool)
+    for i, k in enumerate(np.linspace(0, 8**3, 120).astype(int)):
+        nested[i, order[:k]] = True
+    cand = nested[::2]
+    rows = np.concatenate([nested[1::2], nested[1::2][:5], nested[:1]])  # duplicates, empty
+    query = M.PatchSet(M.Patches(rows, rows, rows))
+    want = M.best_iou(query, M.PatchSet(M.Patches(cand, cand, cand)))
+    for t, block in ((0.95, 3), (0.98, 1), (0.95, 64)):
+        got = M.best_iou_above(query, M.SizeSortedPatches(cand), threshold=t, block=block)
+        above = want >= t
+        assert 10 < above.sum() < len(want)
+        np.testing.assert_allclose(got[above], want[above], atol=1e-6)
+        assert np.all(got[~above] <= want[~above] + 1e-6)
+    none = M.SizeSortedPatches(np.zeros((0, 8**3), bool))
+    assert M.best_iou_above(query, none).tolist() == [0.0] * len(rows)
 
 
 def test_surface_patch_rows_are_every_distinct_surface_patch(rng):

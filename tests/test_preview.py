@@ -154,3 +154,22 @@ def test_missing_egl_is_a_clear_error(tmp_path, monkeypatch, capsys):
         assert not (tmp_path / "v.png").exists()
     finally:
         preview._renderer.cache_clear()
+
+
+def test_show_reports_bad_files_and_outputs_in_one_line(tmp_path, capsys):
+    occ = np.zeros((32, 32, 32), bool)
+    occ[8:24, 0:10, 8:24] = True
+    good = tmp_path / "shape.npz"
+    save_coarse(good, CoarseShape(occ))
+    data = bytearray(good.read_bytes())
+    data[60:200] = bytes(140)  # the compressed stream, not the zip directory
+    (tmp_path / "mangled.npz").write_bytes(bytes(data))
+    (tmp_path / "afile").write_text("x")
+    cases = [(tmp_path / "mangled.npz", tmp_path / "v.png", "mangled.npz"),
+             (tmp_path / "shape.stl", tmp_path / "v.png", ".glb"),
+             (good, tmp_path / "afile" / "v.png", "cannot write PNG"),
+             (good, tmp_path / "v.jpg", "'.jpg'")]
+    for source, out, problem in cases:
+        assert main(["show", str(source), "-o", str(out)]) == 1
+        err = capsys.readouterr().err.strip()
+        assert problem in err and len(err.splitlines()) == 1, err

@@ -89,6 +89,13 @@ def fit_to_side(
     )
 
 
+def drops_labels(path: str | Path, shape: CoarseShape) -> bool:
+    """Whether saving ``shape`` to ``path`` loses style labels (.binvox has none; a shape
+    whose voxels are all style 0 loses nothing)."""
+    return Path(path).suffix.lower() == ".binvox" and shape.labels is not None \
+        and bool(shape.labels[shape.occupancy].any())
+
+
 def save_coarse(path: str | Path, shape: CoarseShape, category: str | None = None) -> None:
     """Write a coarse shape as .vox, .binvox (labels dropped) or .npz, by suffix (an empty
     grid too: read it back with ``load_coarse(..., allow_empty=True)``)."""
@@ -98,7 +105,7 @@ def save_coarse(path: str | Path, shape: CoarseShape, category: str | None = Non
     if suffix == ".vox":
         write_vox(path, shape.occupancy, shape.labels)
     elif suffix == ".binvox":
-        if shape.labels is not None and shape.labels[shape.occupancy].any():
+        if drops_labels(path, shape):
             log.warning("%s: .binvox has no labels; the style labels are not saved", path)
         write_binvox(path, shape.occupancy)
     else:

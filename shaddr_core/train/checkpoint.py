@@ -61,8 +61,7 @@ def _load(path: Path, *expected: str) -> dict:
     try:
         obj = torch.load(path, map_location="cpu", weights_only=True)
     except Exception as exc:  # torch raises many types for a corrupt file
-        raise CheckpointError(path, f"cannot be read (corrupt or not a checkpoint): {exc}") \
-            from None
+        raise CheckpointError(path, f"cannot be read: {_unreadable(path, exc)}") from None
     if not isinstance(obj, dict) or obj.get("format") not in expected:
         found = obj.get("format") if isinstance(obj, dict) else type(obj).__name__
         raise CheckpointError(path, f"is {found!r}, expected a {' or '.join(expected)} file")
@@ -70,6 +69,33 @@ def _load(path: Path, *expected: str) -> dict:
         raise CheckpointError(path, f"version {obj.get('version')} is not readable by this "
                                     f"program (reads {VERSION})")
     return obj
+
+
+def _unreadable(path: Path, exc: Exception) -> str:
+    """Why ``torch.load`` failed, in a few words (torch's own text runs to paragraphs)."""
+    if isinstance(exc, OSError):
+        return exc.strerror or str(exc)
+    if path.stat().st_size == 0:
+        return "the file is empty"
+    if isinstance(exc, EOFError) or "zip archive" in str(exc):
+        return f"truncated or corrupt ({type(exc).__name__})"
+    return f"not a checkpoint or model file ({type(exc).__name__})"
+
+
+def _problem(exc: Exception) -> str:
+    """One line for what is wrong inside a readable model file."""
+    if isinstance(exc, KeyError):
+        return f"missing {exc}"
+    lines = [line.strip() for line in str(exc).splitlines() if line.strip()]
+    text = " ".join(lines[:2]) + (f" (and {len(lines) - 2} more)" if len(lines) > 2 else "")
+    return text if len(text) <= 240 else text[:237] + "..."
+
+
+def _table(models: dict, key: str) -> torch.Tensor:
+    entry = models[key]
+    if not isinstance(entry, dict) or not isinstance(entry.get("table"), torch.Tensor):
+        raise TypeError(f"{key!r} is not a code table")
+    return entry["table"]
 
 
 def load_checkpoint(path: Path) -> dict:
@@ -131,25 +157,27 @@ def load_model(path: Path) -> Model:
     """Rebuild the generators from a model file (or a training checkpoint) alone."""
     path = Path(path)
     obj = _load(path, MODEL_FORMAT, CHECKPOINT_FORMAT)
-    if obj["format"] == CHECKPOINT_FORMAT:
-        obj = model_from_checkpoint(obj)
     try:
+        if obj["format"] == CHECKPOINT_FORMAT:
+            obj = model_from_checkpoint(obj)
+        style_names, steps = list(obj["style_names"]), dict(obj["steps"])
         preset = TrainPreset.from_dict(obj["preset"])
         category = Category(**obj["category"])
         models = obj["models"]
         geometry = GeometryGenerator(preset.geometry, preset.multiresolution)
         geometry.load_state_dict(models["geometry_generator"])
-        geometry_codes = models["geometry_codes"]["table"]
+        geometry_codes = _table(models, "geometry_codes")
         texture = texture_codes = None
         if "texture_generator" in models:
             texture = TextureGenerator(preset.texture)
             texture.load_state_dict(models["texture_generator"])
-            texture_codes = models["texture_codes"]["table"]
-    except (KeyError, TypeError, RuntimeError, ValueError) as exc:
-        raise CheckpointError(path, f"incomplete or mismatched model: {exc}") from None
+            texture_codes = _table(models, "texture_codes")
+    except (KeyError, TypeError, RuntimeError, ValueError, IndexError, AttributeError) as exc:
+        raise CheckpointError(path, f"incomplete or mismatched model: {_problem(exc)}") \
+            from None
     for net in (geometry, texture):
         if net is not None:
             net.eval()
-    return Model(category, preset, list(obj["style_names"]), dict(obj["steps"]), geometry,
-                 geometry_codes, texture, texture_codes)
+    return Model(category, preset, style_names, steps, geometry, geometry_codes, texture,
+                 texture_codes)
 
