@@ -134,12 +134,17 @@ def test_corrupt_and_truncated_archives_raise(tmp_path, random_grid):
     path = tmp_path / "coarse.npz"
     npz.save_coarse_npz(path, CoarseShape(random_grid((8, 8, 8))))
     data = path.read_bytes()
-    for name, content in [("garbage", b"\x00" * 100), ("truncated", data[: len(data) // 2]),
-                          ("flipped", data[:60] + bytes([data[60] ^ 0xFF]) + data[61:])]:
+    for name, content, problem in [
+            ("garbage", b"\x00" * 100, "not an .npz archive"),
+            ("text", b"hello, a text file\n", "not an .npz archive"),
+            ("empty", b"", "the file is empty"),
+            ("truncated", data[: len(data) // 2], "not a valid .npz"),
+            ("flipped", data[:60] + bytes([data[60] ^ 0xFF]) + data[61:], "not a valid .npz")]:
         bad = tmp_path / f"{name}.npz"
         bad.write_bytes(content)
-        with pytest.raises(VoxelFileError, match="not a valid .npz"):
+        with pytest.raises(VoxelFileError, match=problem) as err:
             npz.load_coarse_npz(bad)
+        assert "pickle" not in str(err.value) and f"{name}.npz" in str(err.value)
 
 
 def test_style_file_with_wrong_colour_count_or_meta_raises(tmp_path, random_grid, rng):

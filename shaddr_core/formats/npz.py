@@ -47,6 +47,9 @@ def _npz_bytes(**arrays: np.ndarray) -> bytes:
 def _read_npz(path: Path, expected_format: str) -> dict[str, np.ndarray]:
     """Every array of a ShaDDR .npz of ``expected_format``, its format and version checked."""
     data = read_bytes(path)
+    if not data.startswith(b"PK"):  # np.load would take it for a pickle and say so
+        raise VoxelFileError(path, "not an .npz archive (no zip header)" if data
+                             else "the file is empty")
     try:
         with np.load(io.BytesIO(data), allow_pickle=False) as archive:
             arrays = {key: archive[key] for key in archive.files}
