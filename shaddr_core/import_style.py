@@ -311,8 +311,7 @@ def voxelize_parts(
 
     returns : occupancy (K, K, K) bool, colors (K, K, K, 3) uint8
     """
-    if resolution < MIN_RESOLUTION:
-        raise GridError(f"resolution: expected at least {MIN_RESOLUTION}, got {resolution}")
+    check_settings(resolution, close_gaps)
     margin = max(1, resolution // 32)
     parts = _normalise(parts, resolution, margin, up)
     steps = tqdm(total=3, desc=f"voxelizing at {resolution}^3", unit="step",
