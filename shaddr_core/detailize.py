@@ -431,6 +431,7 @@ def detailize_file(source: str | Path, target: str | Path, category: str,
 
     from shaddr_core.errors import VoxelFileError
     from shaddr_core.formats import load_coarse
+    from shaddr_core.formats.files import resolved
     from shaddr_core.formats.mesh import MESH_SUFFIXES, export_mesh
     from shaddr_core.formats.npz import save_style
     from shaddr_core.shapes import StyleShape
@@ -442,7 +443,7 @@ def detailize_file(source: str | Path, target: str | Path, category: str,
     if suffix not in (*MESH_SUFFIXES, ".npz"):
         raise VoxelFileError(target, f"unsupported output {suffix or '(none)'}; expected one "
                                      f"of {', '.join((*MESH_SUFFIXES, '.npz'))}")
-    if target.resolve() == source.resolve():
+    if resolved(target) == resolved(source):
         raise VoxelFileError(target, "is the input: writing the result there would replace "
                                      "the coarse shape; choose another output")
     if not target.parent.is_dir():

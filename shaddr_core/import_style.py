@@ -125,6 +125,9 @@ def load_mesh_parts(path: Path) -> list[MeshPart]:
         scene = trimesh.load_scene(path, process=False)
         meshes = [g for g in scene.dump() if isinstance(g, trimesh.Trimesh) and len(g.faces)]
         parts = [_part(m) for m in meshes]
+    except FileNotFoundError as exc:  # a .gltf's buffer or image, or an .obj's material
+        raise VoxelFileError(path, f"a file it refers to is missing: {exc} (expected in "
+                                   f"{path.parent})") from None
     except Exception as exc:  # trimesh raises many types on bad input
         raise VoxelFileError(path, f"cannot read as a {suffix[1:]} mesh: {exc}") from None
     if not parts:

@@ -181,6 +181,12 @@ def test_detailize_command_reports_bad_input_in_one_line(building_model, tmp_pat
     assert main(["detailize", str(source), "--category", "building", "-o",
                  str(tmp_path / "no" / "x.glb"), "--checkpoint", str(building_model)]) == 1
     assert "no folder" in capsys.readouterr().err
+    loop = tmp_path / "loop.npz"
+    loop.symlink_to(tmp_path / "back.npz")
+    (tmp_path / "back.npz").symlink_to(loop)
+    assert main(["detailize", str(loop), "--category", "building", "-o",
+                 str(tmp_path / "x.glb"), "--checkpoint", str(building_model)]) == 1
+    assert "loop.npz: cannot resolve: a loop of symbolic links" in capsys.readouterr().err
 
 
 def test_gallery_is_a_grid_of_inputs_by_styles(building_model, tmp_path, monkeypatch):

@@ -211,6 +211,16 @@ def test_unsupported_and_missing_files(tmp_path):
         imp.load_mesh_parts(tmp_path / "missing.glb")
 
 
+def test_gltf_without_its_buffer_names_the_missing_file(tmp_path):
+    files = trimesh.creation.box().export(file_type="gltf")
+    gltf = tmp_path / "model.gltf"
+    gltf.write_bytes(files["model.gltf"])
+    missing = next(name for name in files if name.endswith(".bin"))
+    with pytest.raises(VoxelFileError, match=f"missing: {missing}") as info:
+        imp.load_mesh_parts(gltf)
+    assert str(gltf) in str(info.value)
+
+
 def test_import_style_command_saves_a_user_style(tmp_path, monkeypatch, capsys):
     monkeypatch.setenv("SHADDR_HOME", str(tmp_path / "home"))
     mesh = tmp_path / "box.glb"

@@ -22,6 +22,14 @@ def check_suffix(path: Path, suffixes: tuple[str, ...]) -> None:
         raise VoxelFileError(path, f"unknown file type {got!r}; expected one of {known}")
 
 
+def resolved(path: Path) -> Path:
+    """``path`` made absolute with symlinks followed; a symlink loop is a VoxelFileError."""
+    try:
+        return path.resolve()
+    except (OSError, RuntimeError):  # Python 3.11-3.12 raise RuntimeError on a loop
+        raise VoxelFileError(path, "cannot resolve: a loop of symbolic links") from None
+
+
 def read_bytes(path: str | Path) -> bytes:
     """The whole content of ``path``."""
     path = Path(path)
