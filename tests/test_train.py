@@ -15,17 +15,18 @@ import torch
 
 from shaddr_core.categories import get_category
 from shaddr_core.cli import main as cli_main
-from shaddr_core.errors import CheckpointError, VoxelFileError
+from shaddr_core.errors import CheckpointError, GridError, VoxelFileError
 from shaddr_core.formats.npz import save_coarse_npz, save_style
 from shaddr_core.losses import reconstruction_loss
 from shaddr_core.nets import GeometryGenerator, TextureGenerator
 from shaddr_core.render import render, views_for
 from shaddr_core.shapes import CoarseShape, StyleShape
 from shaddr_core.train.checkpoint import atomic_save, load_checkpoint, load_model
-from shaddr_core.train.data import CropSampler, orient, prepare_style, share
+from shaddr_core.train.data import CropSampler, orient, prepare_style, share, style_coarse
 from shaddr_core.train.presets import PRESETS, TrainPreset
 from shaddr_core.train.texture import upsample2
 from shaddr_core.train.trainer import load_contents, train_command
+from shaddr_core.voxels import downsample_max
 
 REPO = Path(__file__).resolve().parent.parent
 K = 64  # fine side of the synthetic styles (coarse 8)
@@ -287,6 +288,29 @@ def test_random_crops_hold_surface_and_their_masks_are_never_empty(data):
 
 def _orientations(grid: np.ndarray) -> list[np.ndarray]:
     return [orient([grid], t, m)[0] for t in range(4) for m in (False, True)]
+
+
+def test_a_procedural_style_is_coarsened_to_its_massing_not_its_relief():
+    from shaddr_core.procedural.build import build
+    from shaddr_core.procedural.catalog import EXEMPLARS, STYLES
+    from shaddr_core.procedural.massing import envelope
+
+    shape = build(EXEMPLARS["georgian"], STYLES["georgian"], 128)
+    pooled = downsample_max(shape.occupancy, 8)
+    plain = downsample_max(envelope(EXEMPLARS["georgian"], 128), 8)
+    coarse = style_coarse(shape)
+    assert np.array_equal(coarse, plain)
+    # sills, cornices and eaves stand out of the massing: pooled, they add cells around it
+    assert np.all(pooled[coarse]) and pooled.sum() > coarse.sum()
+    data = prepare_style(shape)
+    assert data.coarse.sum() == coarse.sum()
+    assert data.occupancy.shape == tuple(8 * n for n in data.coarse.shape)
+    other = StyleShape("scan", shape.occupancy, shape.colors)  # no massing: max-pooled
+    assert np.array_equal(style_coarse(other), pooled)
+    broken = StyleShape("broken", shape.occupancy, shape.colors,
+                        {**shape.meta, "massing": {"parts": [{"x0": 1}]}})
+    with pytest.raises(GridError, match="'broken': its massing cannot be rebuilt"):
+        style_coarse(broken)
 
 
 def test_orient_turns_about_the_vertical_and_commutes_with_upsampling():

@@ -39,7 +39,7 @@ MASK_MARGIN = {"fine": 1, "half": 2}
 class StyleData:
     """A style shape cut to its bounding box (plus a margin), with its training targets.
 
-    coarse : (k0, k1, k2) bool, the fine occupancy max-pooled x8
+    coarse : (k0, k1, k2) bool, ``style_coarse`` cut the same way
     occupancy : (8 k0, 8 k1, 8 k2) bool
     colors : (8 k0, 8 k1, 8 k2, 3) uint8
     target_fine : (8 k0, ...) float32, occupancy after a Gaussian filter, sigma 1
@@ -54,23 +54,46 @@ class StyleData:
     target_half: np.ndarray
 
 
+def style_coarse(style: StyleShape) -> np.ndarray:
+    """The coarse shape of an exemplar, made the way content shapes are: (R/8)^3 bool.
+
+    Content shapes are plain massings max-pooled (``content.massing_coarse``), with walls on
+    coarse voxel faces, as an artist blocks them out. Max-pooling a detailed exemplar instead
+    gives every wall with a sill, a cornice or a one-voxel skin an extra layer of cells, and a
+    generator trained on that sinks walls 6-7 voxels behind a sculpt's faces. So a procedural
+    exemplar (its massing in ``meta``) uses its massing's envelope; any other exemplar its fine
+    grid max-pooled, as in the paper.
+    """
+    if style.meta.get("generator") != "shaddr_core.procedural" or "massing" not in style.meta:
+        return downsample_max(style.occupancy, UPSAMPLE)
+    from shaddr_core.procedural.massing import Massing, envelope
+
+    try:
+        solid = envelope(Massing.from_dict(style.meta["massing"]), style.resolution)
+    except (KeyError, TypeError, ValueError) as exc:
+        raise GridError(f"style {style.name!r}: its massing cannot be rebuilt "
+                        f"({type(exc).__name__}: {exc})") from None
+    return downsample_max(solid, UPSAMPLE)
+
+
 def prepare_style(style: StyleShape, margin: int = 2) -> StyleData:
     """Cut ``style`` to its coarse bounding box plus ``margin`` coarse voxels and smooth it.
 
-    The margin (16 fine voxels for 2) is wider than the Gaussian's reach (4 sigma), so the
-    targets equal those of the whole grid.
+    The margin (16 fine voxels for 2) is wider than the Gaussian's reach (4 sigma) and than
+    relief standing out of the massing, so the targets equal those of the whole grid.
     """
     if style.resolution % UPSAMPLE:
         raise GridError(f"style {style.name!r}: resolution {style.resolution} is not a "
                         f"multiple of {UPSAMPLE}")
-    coarse = downsample_max(style.occupancy, UPSAMPLE)
-    lo, hi = bounding_box(coarse)
+    full = style_coarse(style)
+    lo, hi = bounding_box(full)
     lo, hi = lo - margin, hi + margin
     occ, _ = crop_box(style.occupancy, UPSAMPLE * lo, UPSAMPLE * hi)
     colors, _ = crop_box(style.colors, UPSAMPLE * lo, UPSAMPLE * hi)
+    coarse, _ = crop_box(full, lo, hi)
     return StyleData(
         name=style.name,
-        coarse=downsample_max(occ, UPSAMPLE),
+        coarse=coarse,
         occupancy=occ,
         colors=colors,
         target_fine=gaussian_smooth(occ, 1.0),
