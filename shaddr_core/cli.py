@@ -80,20 +80,25 @@ def _add_train(sub) -> None:
         from shaddr_core.train.trainer import train_command
 
         ckpt = train_command(args.category, args.phase, args.preset, args.steps, args.out,
-                             args.resume, args.device, args.data, args.styles, args.precision)
+                             args.resume, args.device, args.data, args.styles, args.precision,
+                             args.init)
         print(f"checkpoint: {ckpt}")
 
     p = sub.add_parser("train", help="train the geometry, then the texture generator")
     p.add_argument("--category", required=True, choices=sorted(CATEGORIES))
     p.add_argument("--phase", choices=("geometry", "texture", "all"), default="all")
     p.add_argument("--preset", default=None,
-                   help="paper, cpu, cpu-single or smoke (default: cpu on CPU, paper on "
-                        "CUDA); with --resume: continue with the run's preset as defined now "
-                        "(changed discriminators start anew)")
+                   help="paper, cpu, cpu-single, cpu-wide, cpu-wide-single or smoke (default: "
+                        "cpu on CPU, paper on CUDA); with --resume: continue with the run's "
+                        "preset as defined now (changed discriminators start anew)")
     p.add_argument("--steps", type=int, default=None, help="iterations per phase")
     p.add_argument("--out", type=Path, default=None,
                    help="run folder (default: <user folder>/runs/<category>)")
     p.add_argument("--resume", action="store_true", help="continue the run in --out")
+    p.add_argument("--init", type=Path, default=None, metavar="RUN",
+                   help="start a new run from another run's checkpoint (weights, optimizers, "
+                        "steps) under --preset, whose weight shapes must match: a fine-tune, "
+                        "e.g. cpu -> cpu-wide")
     p.add_argument("--device", choices=("cpu", "cuda"), default="cpu")
     p.add_argument("--data", type=Path, default=None,
                    help="content shapes folder (default: what `prepare` writes)")

@@ -15,7 +15,8 @@ and the share of facade patches that carry detail (are no plain wall) and match 
 Div-IoU / Div-F-score over the outputs of each content shape; IoU with the ground truth and
 detail precision / recall; and a texture distance: the colour histogram of the output's
 rendered views (``render``) against those of each style shape, its distance to its own style
-and whether its own is the nearest.
+and whether its own is the nearest; and, paired with the ground truth's colours, the colour
+error and contrast on the surface both share.
 Figures are means over all outputs of a method.
 """
 
@@ -47,7 +48,7 @@ METHODS = ("model", "ablation", "nearest", "ground_truth")
 """Methods in the order they are reported."""
 METRICS = ("strict_iou", "loose_iou", "lp_iou", "lp_fscore", "div_iou", "div_fscore",
            "facade_lp_iou", "facade_detail", "gt_iou", "detail_precision", "detail_recall",
-           "texture_distance", "texture_nearest_own")
+           "texture_distance", "texture_nearest_own", "texture_error", "texture_contrast")
 """The figures reported per method (means over its outputs)."""
 
 
@@ -185,19 +186,20 @@ def mean_color(style: StyleShape) -> np.ndarray:
 # ----- scoring --------------------------------------------------------------------------------
 
 
-def score_output(out: Output, coarse: np.ndarray, gt: np.ndarray, style: int,
+def score_output(out: Output, coarse: np.ndarray, gt: Output, style: int,
                  bank: metrics.StylePatchBank, style_hists: np.ndarray, symmetric: bool,
                  settings: EvalSettings,
                  patches: metrics.PatchScores | None = None) -> tuple[dict, metrics.PatchScores]:
     """All per-output figures of ``out`` (made in style index ``style``), and its patch scores.
 
-    coarse : (k, k, k) bool input; gt : (K, K, K) bool ground truth; style_hists : (S, B)
+    coarse : (k, k, k) bool input; gt : the ground truth; style_hists : (S, B)
     patches : the output's patch scores when already known (outputs with the same geometry)
     """
     if patches is None:
         patches = metrics.score_patches(out.occupancy, bank, settings.n_patches,
                                         settings.n_facade, settings.seed)
-    detail = metrics.detail_scores(out.occupancy, gt, coarse)
+    detail = metrics.detail_scores(out.occupancy, gt.occupancy, coarse)
+    colors = metrics.color_scores(out.occupancy, out.colors, gt.occupancy, gt.colors)
     hist = metrics.color_histogram(visible_colors(out.occupancy, out.colors, symmetric))
     distances = metrics.histogram_distances(hist, style_hists)[0]  # (S,)
     row = {
@@ -212,6 +214,8 @@ def score_output(out: Output, coarse: np.ndarray, gt: np.ndarray, style: int,
         "detail_recall": detail.recall,
         "texture_distance": float(distances[style]),
         "texture_nearest_own": float(np.argmin(distances) == style),
+        "texture_error": colors.error,
+        "texture_contrast": colors.contrast,
     }
     return row, patches
 
@@ -251,10 +255,10 @@ def run_evaluation(category: Category, shapes: list[EvalShape], styles: list[Sty
             gt = shape.ground_truth(style.name)
             outputs = {method: make(shape.coarse, t) for method, make in models.items()}
             outputs["nearest"] = Output(plain, np.broadcast_to(means[t], (*plain.shape, 3)))
-            outputs["ground_truth"] = Output(gt.occupancy, gt.colors)
+            outputs["ground_truth"] = truth = Output(gt.occupancy, gt.colors)
             for method, out in outputs.items():
                 known = nearest_patches if method == "nearest" else None
-                row, patches = score_output(out, shape.coarse, gt.occupancy, t, bank,
+                row, patches = score_output(out, shape.coarse, truth, t, bank,
                                             style_hists, category.symmetric, settings, known)
                 if method == "nearest":
                     nearest_patches = patches

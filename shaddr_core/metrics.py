@@ -35,7 +35,9 @@ Paired with ground truth: IoU, and detail precision / recall, where detail voxel
 that differ from the nearest upsampling of the coarse input.
 
 Texture: colour histograms of the visible pixels of rendered views, compared by total
-variation distance (0 = the same colour distribution, 1 = disjoint).
+variation distance (0 = the same colour distribution, 1 = disjoint). Paired with the ground
+truth, on its surface voxels that the output fills too: the colour error, and the contrast (the
+output's colour spread over the truth's), which tells a washed-out texture from a wrong one.
 """
 
 from __future__ import annotations
@@ -565,6 +567,41 @@ def color_histogram(colors: np.ndarray, bins: int = HISTOGRAM_BINS) -> np.ndarra
     hist = np.bincount(flat, minlength=bins**3).astype(np.float64)
     total = hist.sum()
     return hist / total if total else hist
+
+
+@dataclass
+class ColorScores:
+    """An output's colours against its ground truth's, on the ground truth's surface voxels that
+    the output also fills (so that geometry errors do not count twice).
+
+    error : mean absolute RGB difference, 0 .. 1 (1 = 255 apart; 1 when no voxel is shared)
+    contrast : the output's colour spread there over the truth's (mean per-channel standard
+        deviation): 1 = as varied as the truth, 0 = one flat colour, above 1 = harsher; 1 when
+        the truth is one flat colour there
+    """
+
+    error: float
+    contrast: float
+
+
+def color_scores(out: np.ndarray, out_colors: np.ndarray, gt: np.ndarray,
+                 gt_colors: np.ndarray) -> ColorScores:
+    """Compare the colours of ``out`` with those of ``gt`` where both have surface.
+
+    out, gt : (X, Y, Z) bool; out_colors, gt_colors : (X, Y, Z, 3) uint8
+    """
+    out, gt = _bool_grid(out, "out"), _bool_grid(gt, "gt")
+    _same_shape(out, gt, "color_scores out, gt")
+    for name, c in (("out_colors", out_colors), ("gt_colors", gt_colors)):
+        if c.shape != (*gt.shape, 3):
+            raise GridError(f"color_scores {name}: expected {(*gt.shape, 3)}, got {c.shape}")
+    shared = surface_voxels(gt) & out
+    if not shared.any():
+        return ColorScores(error=1.0, contrast=0.0)
+    o = out_colors[shared].astype(np.float64)  # (n, 3)
+    t = gt_colors[shared].astype(np.float64)
+    return ColorScores(error=float(np.abs(o - t).mean() / 255.0),
+                       contrast=_ratio(o.std(axis=0).mean(), t.std(axis=0).mean(), 1.0))
 
 
 def histogram_distances(a: np.ndarray, b: np.ndarray) -> np.ndarray:

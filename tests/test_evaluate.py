@@ -69,7 +69,8 @@ def test_every_method_scores_every_shape_in_every_style(result):
     assert len(result["outputs"]) == 4 * 2 * 2
     for figures in result["methods"].values():
         assert list(figures) == list(E.METRICS)
-        assert all(0.0 <= v <= 1.0 for v in figures.values())
+        assert all(0.0 <= v <= 1.0 for k, v in figures.items() if k != "texture_contrast")
+        assert figures["texture_contrast"] >= 0.0  # above 1: harsher than the truth
 
 
 def test_the_ground_truth_is_the_ceiling_and_a_perfect_model_reaches_it(result):
@@ -79,6 +80,7 @@ def test_the_ground_truth_is_the_ceiling_and_a_perfect_model_reaches_it(result):
                 "div_iou", "texture_nearest_own"):
         assert gt[key] == 1.0, key
     assert gt["texture_distance"] < 0.1  # the style's colours, in other proportions
+    assert gt["texture_error"] == 0.0 and gt["texture_contrast"] == 1.0
     assert gt["facade_detail"] > 0.5  # grooved walls: detail that is matched
 
 
@@ -90,6 +92,7 @@ def test_nearest_upsampling_keeps_the_input_and_adds_nothing(result):
     assert near["facade_detail"] == 0.0
     assert near["gt_iou"] < 1.0
     assert near["texture_distance"] > 5 * result["methods"]["ground_truth"]["texture_distance"]
+    assert near["texture_contrast"] == 0.0 and near["texture_error"] > 0.0  # one flat colour
 
 
 def test_swapped_styles_lose_diversity_and_texture(result):

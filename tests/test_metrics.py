@@ -294,3 +294,28 @@ def test_color_histograms_and_their_distances():
     d = M.histogram_distances(np.stack([hr, hb]), np.stack([hr, hb, h]))
     np.testing.assert_allclose(d, [[0, 1, 0.25], [1, 0, 0.75]])
     assert M.color_histogram(np.zeros((0, 3), np.uint8)).sum() == 0
+
+
+def test_color_scores_tell_a_washed_out_texture_from_a_faithful_one():
+    gt = np.zeros((8, 8, 8), bool)
+    gt[2:6, 0:6, 2:6] = True
+    x = np.indices(gt.shape)[0]
+    truth = np.zeros((*gt.shape, 3), np.uint8)
+    truth[x % 2 == 0] = (200, 100, 50)  # stripes along x
+    truth[x % 2 == 1] = (100, 100, 150)
+    same = M.color_scores(gt, truth, gt, truth)
+    assert same.error == 0.0 and same.contrast == 1.0
+    flat = np.broadcast_to(np.array([150, 100, 100], np.uint8), truth.shape)
+    washed = M.color_scores(gt, flat, gt, truth)
+    assert washed.contrast == 0.0
+    assert washed.error == pytest.approx((50 + 0 + 50) / 3 / 255)
+    half = ((truth.astype(int) + flat) // 2).astype(np.uint8)  # halfway to the flat colour
+    assert M.color_scores(gt, half, gt, truth).contrast == pytest.approx(0.5)
+    # only the truth's surface voxels that the output fills count: a missing half is not an error
+    part = gt.copy()
+    part[:, 3:] = False
+    assert M.color_scores(part, truth, gt, truth).error == 0.0
+    nothing = M.color_scores(np.zeros_like(gt), truth, gt, truth)
+    assert nothing.error == 1.0 and nothing.contrast == 0.0
+    with pytest.raises(GridError, match="out_colors"):
+        M.color_scores(gt, truth[:4], gt, truth)

@@ -412,3 +412,41 @@ def test_checkpoint_files_are_checked(tmp_path):
 def test_presets_round_trip_through_a_dict():
     for preset in PRESETS.values():
         assert TrainPreset.from_dict(preset.to_dict()) == preset
+
+
+def test_init_fine_tunes_a_run_under_a_preset_with_the_same_weight_shapes(data, tmp_path,
+                                                                          one_thread):
+    from dataclasses import replace
+
+    from shaddr_core.errors import ShaddrError
+    from shaddr_core.train.trainer import TrainJob, train
+
+    old = replace(PRESETS["smoke"], geometry_steps=4, texture_steps=2)
+    src = tmp_path / "src"
+    train(TrainJob(get_category("building"), old, "all", src, data / "content", data / "styles"))
+    before = load_checkpoint(src / "checkpoint.pt")
+    wide = replace(old, name="smoke-wide", geometry=replace(old.geometry, dilations=(2,)))
+    new = tmp_path / "new"
+    train(TrainJob(get_category("building"), wide, "geometry", new, data / "content",
+                   data / "styles", steps=6, init=src))
+    after = load_checkpoint(new / "checkpoint.pt")
+    assert TrainPreset.from_dict(after["preset"]) == wide
+    assert after["phases"]["geometry"]["step"] == 6
+    # the texture phase came along untouched, and the loss log goes on from the source's
+    assert _all_tensors_equal(after["phases"]["texture"], before["phases"]["texture"])
+    steps = [r.split(",")[0] for r in (new / "losses_geometry.csv").read_text().splitlines()]
+    assert steps[1:] == [str(s) for s in range(6)]
+    model = load_model(new / "model.pt")
+    assert model.geometry.halo == GeometryGenerator(wide.geometry).halo
+    assert model.geometry.halo > GeometryGenerator(old.geometry).halo
+    # the source run is left as it was
+    assert load_checkpoint(src / "checkpoint.pt")["phases"]["geometry"]["step"] == 4
+
+    other = replace(old, geometry=replace(old.geometry, backbone_channels=(16,)))
+    with pytest.raises(CheckpointError, match="geometry generator's weights do not fit"):
+        train(TrainJob(get_category("building"), other, "geometry", tmp_path / "bad",
+                       data / "content", data / "styles", steps=6, init=src))
+    assert not (tmp_path / "bad" / "checkpoint.pt").exists()
+    with pytest.raises(ShaddrError, match="cannot resume"):
+        train(TrainJob(get_category("building"), wide, "geometry", new, data / "content",
+                       data / "styles", steps=8, resume=True, init=src))

@@ -152,6 +152,21 @@ CPU_SINGLE = replace(
     multiresolution=False,
 )
 
+CPU_WIDE = replace(
+    CPU,
+    # The cpu preset with a geometry backbone dilated (2, 2): it reaches about 6 coarse cells
+    # instead of 4, so fewer cells along a long wall look alike to it (checkpoints/README.md).
+    name="cpu-wide",
+    geometry=replace(_CPU_GEOMETRY, dilations=(2, 2)),
+)
+
+CPU_WIDE_SINGLE = replace(
+    CPU_WIDE,
+    # The single-resolution ablation of ``cpu-wide``.
+    name="cpu-wide-single",
+    multiresolution=False,
+)
+
 _SMOKE_GENERATOR = GeneratorConfig(
     backbone_channels=(8,), dilations=(1,), head_channels=((8, 8), (8, 8), (4, 4))
 )
@@ -178,7 +193,8 @@ SMOKE = TrainPreset(
     preview_styles=2,
 )
 
-PRESETS: dict[str, TrainPreset] = {p.name: p for p in (PAPER, CPU, CPU_SINGLE, SMOKE)}
+PRESETS: dict[str, TrainPreset] = {
+    p.name: p for p in (PAPER, CPU, CPU_SINGLE, CPU_WIDE, CPU_WIDE_SINGLE, SMOKE)}
 
 
 def get_preset(name: str, **overrides) -> TrainPreset:

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import json
 import logging
+import shutil
 import time
 from dataclasses import dataclass, fields, replace
 from pathlib import Path
@@ -20,6 +21,7 @@ from tqdm import tqdm
 from shaddr_core.categories import Category
 from shaddr_core.errors import CheckpointError, ShaddrError, VoxelFileError
 from shaddr_core.formats.npz import load_coarse_npz, load_style
+from shaddr_core.nets import GeometryGenerator, TextureGenerator
 from shaddr_core.shapes import StyleShape
 from shaddr_core.style_library import list_styles
 from shaddr_core.train import ddp
@@ -67,6 +69,9 @@ class TrainJob:
     """The preset was named on the command line (it must then match a resumed run's)."""
     bf16: bool | None = None
     """Override of the preset's precision (also on resume): True bf16, False fp32."""
+    init: Path | None = None
+    """A new run that starts from this checkpoint (or run folder): its weights, optimizers and
+    step counts under ``preset``, whose weight shapes must be the same (a fine-tune)."""
 
 
 # ----- data -----------------------------------------------------------------------------------
@@ -216,28 +221,67 @@ class _Run:
 
 # ----- the whole job --------------------------------------------------------------------------
 
-def _open_checkpoint(job: TrainJob, style_names: list[str], world: int) -> dict:
+def _open_checkpoint(job: TrainJob, style_names: list[str], d: ddp.Dist) -> dict:
     path = job.out_dir / CHECKPOINT_NAME
     needs_existing = job.resume or job.phase == "texture"
+    if job.init is not None and needs_existing:
+        raise ShaddrError("--init starts a new run from another one's weights; it cannot "
+                          "resume a run or start at the texture phase")
     if not needs_existing:
         if path.exists():
             raise CheckpointError(path, "a run already exists here; pass --resume to continue "
                                         "it or choose another --out")
-        return new_checkpoint(job.category, job.preset, style_names, world)
+        if job.init is not None:
+            return _init_checkpoint(job, style_names, d.main)
+        return new_checkpoint(job.category, job.preset, style_names, d.world)
     if not path.exists():
         what = "nothing to resume" if job.resume else \
             "the texture phase needs a trained geometry phase here (run --phase geometry)"
         raise CheckpointError(path, what)
     ckpt = load_checkpoint(path)
+    _check_run(ckpt, path, job, style_names)
+    if job.preset_given and ckpt["preset"]["name"] != job.preset.name:
+        raise CheckpointError(path, f"trained with preset {ckpt['preset']['name']!r}, not "
+                                    f"{job.preset.name!r}")
+    return ckpt
+
+
+def _check_run(ckpt: dict, path: Path, job: TrainJob, style_names: list[str]) -> None:
+    """A checkpoint to build on must be of this category and these styles."""
     if ckpt["category"]["name"] != job.category.name:
         raise CheckpointError(path, f"trained for {ckpt['category']['name']!r}, not "
                                     f"{job.category.name!r}")
     if ckpt["style_names"] != style_names:
         raise CheckpointError(path, f"trained on styles {ckpt['style_names']}, now given "
                                     f"{style_names}")
-    if job.preset_given and ckpt["preset"]["name"] != job.preset.name:
-        raise CheckpointError(path, f"trained with preset {ckpt['preset']['name']!r}, not "
-                                    f"{job.preset.name!r}")
+
+
+def _init_checkpoint(job: TrainJob, style_names: list[str], main: bool) -> dict:
+    """``job.init``'s checkpoint under ``job.preset`` (a new run); the main process copies its
+    loss logs into the new run folder so that the plots show the whole history."""
+    src = Path(job.init)
+    path = src / CHECKPOINT_NAME if src.is_dir() else src
+    ckpt = load_checkpoint(path)
+    _check_run(ckpt, path, job, style_names)
+    preset = job.preset
+    builders = {"geometry": lambda: GeometryGenerator(preset.geometry, preset.multiresolution),
+                "texture": lambda: TextureGenerator(preset.texture)}
+    for phase, state in ckpt["phases"].items():
+        want = {k: v.shape for k, v in builders[phase]().state_dict().items()}
+        have = {k: v.shape for k, v in state["models"][f"{phase}_generator"].items()}
+        if want != have:
+            raise CheckpointError(path, f"its {phase} generator's weights do not fit the "
+                                        f"{preset.name} preset's networks")
+    old = TrainPreset.from_dict(ckpt["preset"])
+    log.info("starting from %s (%s preset, %s) with the %s preset", path, old.name,
+             ", ".join(f"{k} {v['step']}" for k, v in ckpt["phases"].items()), preset.name)
+    _restart_changed_discriminators(ckpt, old, preset)
+    ckpt["preset"] = preset.to_dict()
+    job.out_dir.mkdir(parents=True, exist_ok=True)
+    for phase in ckpt["phases"]:
+        csv = path.parent / f"losses_{phase}.csv"
+        if main and csv.is_file():
+            shutil.copyfile(csv, job.out_dir / csv.name)
     return ckpt
 
 
@@ -256,15 +300,20 @@ def upgrade_preset(ckpt: dict, preset: TrainPreset, path: Path) -> TrainPreset:
                if getattr(old, f.name) != getattr(preset, f.name)]
     log.warning("the %s preset changed since this run started (%s): continuing with it now",
                 preset.name, ", ".join(changed))
+    _restart_changed_discriminators(ckpt, old, preset)
+    ckpt["preset"] = preset.to_dict()
+    return preset
+
+
+def _restart_changed_discriminators(ckpt: dict, old: TrainPreset, new: TrainPreset) -> None:
+    """Drop the saved discriminators (and their optimizer) of phases whose config changed."""
     for phase, key in (("geometry", "geometry_discriminator"),
                        ("texture", "texture_discriminator")):
         state = ckpt["phases"].get(phase)
-        if key in changed and state is not None:
+        if getattr(old, key) != getattr(new, key) and state is not None:
             log.warning("%s phase: new discriminators (%s -> %s)", phase, getattr(old, key),
-                        getattr(preset, key))
+                        getattr(new, key))
             state["training"]["discriminators"] = state["training"]["opt_d"] = None
-    ckpt["preset"] = preset.to_dict()
-    return preset
 
 
 def train(job: TrainJob) -> Path:
@@ -283,7 +332,7 @@ def _train(job: TrainJob, d: ddp.Dist) -> Path:
         raise VoxelFileError(job.data_dir, f"{len(contents)} content shapes for {d.world} "
                                            "processes: each needs at least one")
     names = [s.name for s in styles]
-    ckpt = _open_checkpoint(job, names, d.world)
+    ckpt = _open_checkpoint(job, names, d)
     preset = TrainPreset.from_dict(ckpt["preset"])
     if job.preset_given and job.preset != preset:  # a run resumed, or its texture phase
         preset = upgrade_preset(ckpt, job.preset, job.out_dir / CHECKPOINT_NAME)
@@ -301,7 +350,7 @@ def _train(job: TrainJob, d: ddp.Dist) -> Path:
     phases = PHASES if job.phase == "all" else (job.phase,)
     for name in phases:
         state = ckpt["phases"].get(name)
-        if state is not None and not job.resume:
+        if state is not None and not job.resume and job.init is None:
             raise CheckpointError(job.out_dir / CHECKPOINT_NAME,
                                   f"the {name} phase has already started; pass --resume")
         target = job.steps if job.steps is not None else preset.steps(name)
@@ -331,7 +380,8 @@ def _train(job: TrainJob, d: ddp.Dist) -> Path:
 def train_command(category: str, phase: str = "all", preset: str | None = None,
                   steps: int | None = None, out: Path | None = None, resume: bool = False,
                   device: str = "cpu", data: Path | None = None,
-                  styles: Path | None = None, precision: str | None = None) -> Path:
+                  styles: Path | None = None, precision: str | None = None,
+                  init: Path | None = None) -> Path:
     """``shaddr-core train`` with its defaults: the ``cpu`` preset on CPU, ``paper`` on CUDA;
     data from ``paths.default_data_dir``; output in ``<user folder>/runs/<category>``;
     ``precision`` "bf16" or "fp32" overrides the preset's."""
@@ -356,5 +406,6 @@ def train_command(category: str, phase: str = "all", preset: str | None = None,
         device=device,
         preset_given=preset is not None,
         bf16=None if precision is None else precision == "bf16",
+        init=Path(init) if init is not None else None,
     )
     return train(job)
