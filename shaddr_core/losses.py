@@ -52,14 +52,26 @@ def generator_gan_loss(
     return masked_square(glob, 1.0, mask) + alpha * masked_square(own, 1.0, mask)
 
 
-def reconstruction_loss(pred: torch.Tensor, target: torch.Tensor) -> torch.Tensor:
-    """``||pred - target||^2 / |target|`` where |target| is the spatial size (volume or image
-    area), summed over channels, batch mean.
+L1_SCALE = 0.3
+"""Weight of the L1 reconstruction: its gradient, 0.3 per unit, is L2's (twice the error) at an
+error of 0.15, about a trained texture generator's, so beta keeps its meaning."""
 
+
+def reconstruction_loss(pred: torch.Tensor, target: torch.Tensor,
+                        norm: str = "l2") -> torch.Tensor:
+    """``||pred - target||^2 / |target|`` where |target| is the spatial size (volume or image
+    area), summed over channels, batch mean; norm "l1": ``L1_SCALE * |pred - target|`` instead.
+
+    L2 (the paper's) pulls towards the mean of what a voxel may be, L1 towards the median: a
+    colour the generator cannot place is then one of the style's colours, not a blend of them.
     pred, target : (B, C, ...) same shape
     """
     if pred.shape != target.shape:
         raise ValueError(f"reconstruction: shapes differ: {tuple(pred.shape)} vs "
                          f"{tuple(target.shape)}")
+    if norm not in ("l1", "l2"):
+        raise ValueError(f"reconstruction: unknown norm {norm!r} (l1 or l2)")
     area = target[0, 0].numel()
-    return (_per_sample_sum((pred - target) ** 2) / area).mean()
+    d = pred - target
+    per_voxel = L1_SCALE * d.abs() if norm == "l1" else d ** 2
+    return (_per_sample_sum(per_voxel) / area).mean()

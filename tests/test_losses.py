@@ -6,6 +6,7 @@ import pytest
 import torch
 
 from shaddr_core.losses import (
+    L1_SCALE,
     branches,
     discriminator_loss,
     generator_gan_loss,
@@ -70,6 +71,11 @@ def test_reconstruction_by_hand():
     assert reconstruction_loss(rgb, torch.zeros_like(rgb)).item() == pytest.approx(3.0)
     with pytest.raises(ValueError, match="shapes differ"):
         reconstruction_loss(pred, target[:, :, :1])
+    # L1: |error| summed over channels, divided by the area, times L1_SCALE
+    assert reconstruction_loss(pred, target, "l1").item() == pytest.approx(
+        L1_SCALE * (1 + 2 + 3 + 4) / 4 / 2)
+    with pytest.raises(ValueError, match="unknown norm"):
+        reconstruction_loss(pred, target, "l3")
 
 
 def test_losses_reach_the_discriminator_output():

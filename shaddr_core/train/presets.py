@@ -46,6 +46,9 @@ class TrainPreset:
     """Reconstruction steps per iteration from ``recon_switch`` on."""
     recon_switch: int = 5000
     """Iteration at which ``recon_steps`` becomes ``recon_steps_after``."""
+    texture_recon: str = "l2"
+    """Distance of the texture reconstruction term: "l2" (the paper's) or "l1"
+    (``losses.reconstruction_loss``)."""
     lr: float = 1e-4
     """Adam learning rate of every optimizer (codes included)."""
     betas: tuple[float, float] = (0.9, 0.999)
@@ -125,7 +128,8 @@ CPU = TrainPreset(
     # generators, d = 16 discriminators capped at 64 channels, 6^3 coarse crops (48^3 fine)
     # with surface, style crops in random orientations (8 exemplars are few), bf16, a
     # reconstruction warm-up and Adam 2e-4 / (0.5, 0.999) (the suggestions of facts.md
-    # section 3).
+    # section 3); an L1 texture reconstruction term (truer colours than L2's blend: see
+    # checkpoints/README.md).
     geometry=_CPU_GEOMETRY,
     texture=_CPU_TEXTURE,
     geometry_discriminator=DiscriminatorConfig(width=16, max_channels=64),
@@ -133,7 +137,8 @@ CPU = TrainPreset(
     crop=6,
     augment=True,
     geometry_steps=58_000,
-    texture_steps=13_500,
+    texture_steps=16_000,
+    texture_recon="l1",
     warmup_steps=1000,
     recon_steps=2,
     recon_steps_after=1,
@@ -179,6 +184,7 @@ SMOKE = TrainPreset(
     geometry_discriminator=DiscriminatorConfig(width=4, max_channels=8),
     texture_discriminator=DiscriminatorConfig(width=4, max_channels=8),
     crop=5,
+    texture_recon="l1",  # the cpu preset's
     geometry_steps=20,
     texture_steps=16,
     recon_steps=2,

@@ -144,7 +144,8 @@ class TexturePhase(Phase):
         loss = crop.coarse.new_zeros(())
         for v in self.views:
             target = render(crop.target_fine, crop.colors, v).rgb
-            loss = loss + reconstruction_loss(render(geo, rgb, v).rgb, target)
+            loss = loss + reconstruction_loss(render(geo, rgb, v).rgb, target,
+                                              self.preset.texture_recon)
         self.update(self.opt_g, self.category.beta * loss)
         return float(loss.detach())
 
