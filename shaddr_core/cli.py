@@ -274,7 +274,18 @@ def build_parser() -> argparse.ArgumentParser:
     _add_bench(sub)
     _add_evaluate(sub)
     _add_gallery(sub)
+    _add_error_maps(sub)
     return parser
+
+
+def _add_picture_args(p: argparse.ArgumentParser, output_help: str) -> None:
+    """The options of the commands that picture a model on the test shapes."""
+    p.add_argument("--category", required=True, choices=sorted(CATEGORIES))
+    p.add_argument("-o", "--output", type=Path, required=True, help=output_help)
+    p.add_argument("--checkpoint", type=Path, default=None,
+                   help="model file or folder (default: the bundled checkpoints/<category>)")
+    p.add_argument("--content", type=Path, default=None,
+                   help="prepared data folder (default: the user folder's)")
 
 
 def _add_gallery(sub) -> None:
@@ -287,14 +298,30 @@ def _add_gallery(sub) -> None:
 
     p = sub.add_parser("gallery", help="a PNG grid of detailized test shapes (rows) in every "
                                        "style (columns)")
-    p.add_argument("--category", required=True, choices=sorted(CATEGORIES))
-    p.add_argument("-o", "--output", type=Path, required=True, help="PNG to write")
-    p.add_argument("--checkpoint", type=Path, default=None,
-                   help="model file or folder (default: the bundled checkpoints/<category>)")
-    p.add_argument("--content", type=Path, default=None,
-                   help="prepared data folder (default: the user folder's)")
+    _add_picture_args(p, "PNG to write")
     p.add_argument("--shapes", type=int, default=4, help="test shapes, one per row (default 4)")
     p.add_argument("--size", type=int, default=256, help="pixels per cell (default 256)")
+    p.set_defaults(func=run)
+
+
+def _add_error_maps(sub) -> None:
+    def run(args: argparse.Namespace) -> None:
+        from shaddr_core.error_maps import error_maps
+
+        styles = [n.strip() for n in args.styles.split(",")] if args.styles else None
+        for path in error_maps(args.category, args.output, args.checkpoint, args.content,
+                               args.shapes, styles, args.size, args.device):
+            print(f"wrote {path}")
+
+    p = sub.add_parser("error-maps", help="PNGs of where the model's detail disagrees with the "
+                                          "ground truth, per test shape")
+    _add_picture_args(p, "folder to write PNGs to")
+    p.add_argument("--shapes", type=int, default=1, help="test shapes, one PNG each (default 1)")
+    p.add_argument("--styles", default=None, metavar="A,B",
+                   help="comma-separated style names (default: every style with a ground truth)")
+    p.add_argument("--size", type=int, default=320, help="pixels per picture (default 320)")
+    p.add_argument("--device", choices=("cpu", "cuda"), default=None,
+                   help="default: CUDA when available")
     p.set_defaults(func=run)
 
 

@@ -13,11 +13,13 @@ and LP-F-score (0.95) against patches of all style shapes (IoU: every distinct s
 as DECOR-GAN); LP-IoU at 0.98 over facade patches,
 and the share of facade patches that carry detail (are no plain wall) and match at 0.98;
 Div-IoU / Div-F-score over the outputs of each content shape; IoU with the ground truth and
-detail precision / recall; and a texture distance: the colour histogram of the output's
+detail precision / recall, overall and apart for matter added outside the coarse shape and
+carved from inside it; and a texture distance: the colour histogram of the output's
 rendered views (``render``) against those of each style shape, its distance to its own style
 and whether its own is the nearest; and, paired with the ground truth's colours, the colour
 error and contrast on the surface both share.
-Figures are means over all outputs of a method.
+Figures are means over all outputs of a method. The paired geometry figures are also taken on
+the exemplars themselves (``exemplar_scores``), to tell fitting from generalising.
 """
 
 from __future__ import annotations
@@ -48,6 +50,7 @@ METHODS = ("model", "ablation", "nearest", "ground_truth")
 """Methods in the order they are reported."""
 METRICS = ("strict_iou", "loose_iou", "lp_iou", "lp_fscore", "div_iou", "div_fscore",
            "facade_lp_iou", "facade_detail", "gt_iou", "detail_precision", "detail_recall",
+           "added_precision", "added_recall", "carved_precision", "carved_recall",
            "texture_distance", "texture_nearest_own", "texture_error", "texture_contrast")
 """The figures reported per method (means over its outputs)."""
 
@@ -144,7 +147,8 @@ def model_method(category: str, checkpoint: Path, device: str | None,
     return run
 
 
-def _default_checkpoint(category: str) -> Path | None:
+def bundled_checkpoint(category: str) -> Path | None:
+    """The bundled model folder of ``category``, or None when it holds no model."""
     from shaddr_core.train.checkpoint import CHECKPOINT_NAME, MODEL_NAME
 
     folder = paths.default_checkpoint_dir(category)
@@ -186,6 +190,40 @@ def mean_color(style: StyleShape) -> np.ndarray:
 # ----- scoring --------------------------------------------------------------------------------
 
 
+PAIRED = ("gt_iou", "detail_precision", "detail_recall", "added_precision", "added_recall",
+          "carved_precision", "carved_recall")
+"""The figures paired with a ground truth's geometry (``metrics.detail_scores``)."""
+
+
+def _paired(d: metrics.DetailScores) -> dict[str, float]:
+    """``d`` under the report's names: iou -> gt_iou, precision -> detail_precision, ..."""
+    values = (d.iou, d.precision, d.recall, d.added_precision, d.added_recall,
+              d.carved_precision, d.carved_recall)
+    return dict(zip(PAIRED, values, strict=True))
+
+
+def exemplar_scores(styles: list[StyleShape], models: dict[str, Method],
+                    progress: bool = True) -> dict[str, dict[str, float]]:
+    """The paired figures of each model on every style's own coarse shape against the style
+    shape itself: self-reconstruction, what the reconstruction term trains. Set beside the
+    test split's figures, they show how much of the error is generalisation to new massings.
+
+    returns : {method: {metric of ``PAIRED``: mean over the styles}}
+    """
+    from tqdm import tqdm
+
+    from shaddr_core.train.data import style_coarse
+
+    rows: dict[str, list[dict]] = {m: [] for m in models}
+    for t, style in enumerate(tqdm(styles, desc="exemplars", unit="style", disable=not progress)):
+        coarse = style_coarse(style)
+        for method, make in models.items():
+            d = metrics.detail_scores(make(coarse, t).occupancy, style.occupancy, coarse)
+            rows[method].append(_paired(d))
+    return {m: {k: round(float(np.mean([r[k] for r in v])), 4) for k in PAIRED}
+            for m, v in rows.items()}
+
+
 def score_output(out: Output, coarse: np.ndarray, gt: Output, style: int,
                  bank: metrics.StylePatchBank, style_hists: np.ndarray, symmetric: bool,
                  settings: EvalSettings,
@@ -198,7 +236,7 @@ def score_output(out: Output, coarse: np.ndarray, gt: Output, style: int,
     if patches is None:
         patches = metrics.score_patches(out.occupancy, bank, settings.n_patches,
                                         settings.n_facade, settings.seed)
-    detail = metrics.detail_scores(out.occupancy, gt.occupancy, coarse)
+    paired = _paired(metrics.detail_scores(out.occupancy, gt.occupancy, coarse))
     colors = metrics.color_scores(out.occupancy, out.colors, gt.occupancy, gt.colors)
     hist = metrics.color_histogram(visible_colors(out.occupancy, out.colors, symmetric))
     distances = metrics.histogram_distances(hist, style_hists)[0]  # (S,)
@@ -209,9 +247,7 @@ def score_output(out: Output, coarse: np.ndarray, gt: Output, style: int,
         "lp_fscore": metrics.lp_score(patches.fscore),
         "facade_lp_iou": metrics.lp_score(patches.facade_iou, metrics.FACADE_THRESHOLD),
         "facade_detail": metrics.facade_detail_score(patches),
-        "gt_iou": detail.iou,
-        "detail_precision": detail.precision,
-        "detail_recall": detail.recall,
+        **paired,
         "texture_distance": float(distances[style]),
         "texture_nearest_own": float(np.argmin(distances) == style),
         "texture_error": colors.error,
@@ -290,7 +326,7 @@ def evaluate(category: str, checkpoint: Path | None = None, ablation: Path | Non
     checkpoint : the model (default: the bundled one; without either only the baselines and
         the ground truth are evaluated)
     returns : ``run_evaluation``'s result with the run's category, content folder, models,
-        styles, number of test shapes, settings and seconds
+        styles, number of test shapes, settings, the models' ``exemplar_scores`` and seconds
     """
     start = time.perf_counter()
     settings = settings or EvalSettings()
@@ -299,7 +335,7 @@ def evaluate(category: str, checkpoint: Path | None = None, ablation: Path | Non
     shapes = load_test_shapes(content_dir, category, limit)
     styles = eval_styles(category)
     names = [s.name for s in styles]
-    checkpoint = checkpoint if checkpoint is not None else _default_checkpoint(category)
+    checkpoint = checkpoint if checkpoint is not None else bundled_checkpoint(category)
     if checkpoint is None:
         log.warning("no model to evaluate (no --checkpoint, no bundled model): baselines only")
     models = {method: model_method(category, Path(path), device, names)
@@ -308,6 +344,7 @@ def evaluate(category: str, checkpoint: Path | None = None, ablation: Path | Non
     log.info("evaluating %d test shapes x %d styles; loading took %.1f s", len(shapes),
              len(styles), time.perf_counter() - start)
     result = run_evaluation(cat, shapes, styles, models, settings, progress)
+    exemplars = exemplar_scores(styles, models, progress)
     result = {
         "category": category,
         "content": str(content_dir),
@@ -319,6 +356,7 @@ def evaluate(category: str, checkpoint: Path | None = None, ablation: Path | Non
                      "lp_threshold": metrics.LP_THRESHOLD,
                      "facade_threshold": metrics.FACADE_THRESHOLD},
         **result,
+        "exemplars": exemplars,
         "seconds": round(time.perf_counter() - start, 1),
     }
     log.info("evaluated %d outputs in %.1f s", len(result["outputs"]), result["seconds"])
@@ -340,4 +378,10 @@ def format_table(result: dict) -> str:
         lines.append(" ".join([f"{metric:<{width}}", *cells]))
     lines.append(f"{result['test_shapes']} test shapes x {len(result['styles'])} styles, "
                  f"{result['seconds']:.0f} s")
+    exemplars = result.get("exemplars")
+    if exemplars:
+        lines.append("on the exemplars' own coarse shapes (self-reconstruction):")
+        lines.append(" ".join([f"{'metric':<{width}}", *(f"{m:>8}" for m in exemplars)]))
+        lines += [" ".join([f"{k:<{width}}", *(f"{f[k]:>8.3f}" for f in exemplars.values())])
+                  for k in PAIRED]
     return "\n".join(lines)

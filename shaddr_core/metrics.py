@@ -514,6 +514,34 @@ def diversity(counts: np.ndarray) -> np.ndarray:
 
 
 @dataclass
+class DetailVoxels:
+    """The detail of an output and of its ground truth: voxels that differ from the nearest
+    upsampling of the coarse input, split by kind (all (K, K, K) bool).
+
+    gt_added / gt_carved : matter the truth adds outside the coarse shape / carves from inside
+    out_added / out_carved : the same for the output
+    """
+
+    gt_added: np.ndarray
+    gt_carved: np.ndarray
+    out_added: np.ndarray
+    out_carved: np.ndarray
+
+
+def detail_voxels(out: np.ndarray, gt: np.ndarray, coarse: np.ndarray) -> DetailVoxels:
+    """Split ``out``'s and ``gt``'s detail by kind around the nearest upsampling of ``coarse``.
+
+    out, gt : (f X, f Y, f Z) bool; coarse : (X, Y, Z) bool
+    """
+    out, gt = _bool_grid(out, "out"), _bool_grid(gt, "gt")
+    _same_shape(out, gt, "detail out, gt")
+    coarse = _bool_grid(coarse, "coarse")
+    up = upsample_nearest(coarse, max(out.shape[0] // coarse.shape[0], 1))
+    _same_shape(out, up, "detail out, upsampled coarse")
+    return DetailVoxels(gt & ~up, up & ~gt, out & ~up, up & ~out)
+
+
+@dataclass
 class DetailScores:
     """An output against its ground truth; detail = voxels differing from nearest upsampling.
 
@@ -522,11 +550,17 @@ class DetailScores:
         (0 when the output adds no detail)
     recall : share of the ground truth's detail voxels that the output reproduces
         (0 when the ground truth has none)
+    added_precision, added_recall, carved_precision, carved_recall : the same for matter added
+        outside the coarse shape and carved from inside it, apart
     """
 
     iou: float
     precision: float
     recall: float
+    added_precision: float
+    added_recall: float
+    carved_precision: float
+    carved_recall: float
 
 
 def detail_scores(out: np.ndarray, gt: np.ndarray, coarse: np.ndarray) -> DetailScores:
@@ -534,19 +568,18 @@ def detail_scores(out: np.ndarray, gt: np.ndarray, coarse: np.ndarray) -> Detail
 
     out, gt : (f X, f Y, f Z) bool; coarse : (X, Y, Z) bool
     """
-    out, gt = _bool_grid(out, "out"), _bool_grid(gt, "gt")
-    _same_shape(out, gt, "detail_scores out, gt")
-    coarse = _bool_grid(coarse, "coarse")
-    factor = out.shape[0] // coarse.shape[0]
-    up = upsample_nearest(coarse, max(factor, 1))
-    _same_shape(out, up, "detail_scores out, upsampled coarse")
-    right = out == gt
-    gt_detail = gt != up
-    out_detail = out != up
+    d = detail_voxels(out, gt, coarse)
+    n = {k: np.count_nonzero(v) for k, v in vars(d).items()}
+    added = np.count_nonzero(d.out_added & d.gt_added)
+    carved = np.count_nonzero(d.out_carved & d.gt_carved)
     return DetailScores(
         iou=iou(out, gt),
-        precision=_ratio(np.count_nonzero(out_detail & right), np.count_nonzero(out_detail), 0.0),
-        recall=_ratio(np.count_nonzero(gt_detail & right), np.count_nonzero(gt_detail), 0.0),
+        precision=_ratio(added + carved, n["out_added"] + n["out_carved"], 0.0),
+        recall=_ratio(added + carved, n["gt_added"] + n["gt_carved"], 0.0),
+        added_precision=_ratio(added, n["out_added"], 0.0),
+        added_recall=_ratio(added, n["gt_added"], 0.0),
+        carved_precision=_ratio(carved, n["out_carved"], 0.0),
+        carved_recall=_ratio(carved, n["gt_carved"], 0.0),
     )
 
 

@@ -1,4 +1,5 @@
-"""``shaddr-core bench`` and ``shaddr-core detailize`` with a small building model."""
+"""``shaddr-core bench``, ``detailize``, ``gallery`` and ``error-maps`` with a small building
+model."""
 
 from __future__ import annotations
 
@@ -14,9 +15,10 @@ from shaddr_core.cli import main
 from shaddr_core.formats.mesh import load_mesh
 from shaddr_core.formats.npz import load_style, save_coarse_npz
 from shaddr_core.nets import GeometryGenerator, TextureGenerator
-from shaddr_core.shapes import CoarseShape
+from shaddr_core.shapes import CoarseShape, StyleShape
 from shaddr_core.train.checkpoint import atomic_save, model_from_checkpoint, new_checkpoint
 from shaddr_core.train.presets import SMOKE
+from shaddr_core.voxels import upsample_nearest
 
 
 @pytest.fixture(scope="module")
@@ -218,3 +220,56 @@ def test_bench_times_an_untrained_model_of_any_preset(monkeypatch, capsys):
     assert result["halo"] == GeometryGenerator(SMOKE.geometry).halo and result["edit_ms"] > 0
     assert main(["bench", "--category", "building", "--preset", "nope"]) == 1
     assert "unknown preset 'nope'" in capsys.readouterr().err
+
+
+def test_error_colors_paint_each_disagreement_once():
+    from shaddr_core import error_maps as EM
+
+    coarse = np.zeros((2, 2, 2), bool)
+    coarse[0, 0, 0] = True
+    up = upsample_nearest(coarse, 4)  # a 4^3 cube in an 8^3 grid
+    gt, out = up.copy(), up.copy()
+    gt[4, 0, 0] = gt[5, 0, 0] = True  # the truth adds two voxels ...
+    gt[0, 3, 3] = False  # ... and carves one
+    out[4, 0, 0] = True  # the output gets one addition right, misses the other
+    out[0, 0, 7] = True  # adds one of its own
+    out[3, 0, 0] = False  # carves one of its own; keeps the truth's carve
+    out_colors, gt_colors = EM.error_colors(out, gt, coarse)
+    assert tuple(out_colors[0, 0, 7]) == EM.FALSE_ADDED
+    assert tuple(out_colors[0, 3, 3]) == EM.MISSED_CARVE
+    assert tuple(gt_colors[5, 0, 0]) == EM.MISSED_ADDED
+    assert tuple(gt_colors[3, 0, 0]) == EM.FALSE_CARVE
+    painted_out = (out_colors != EM.AGREE).any(axis=-1)
+    painted_gt = (gt_colors != EM.AGREE).any(axis=-1)
+    assert (painted_out == (out & ~gt)).all() and (painted_gt == (gt & ~out)).all()
+
+
+def test_error_maps_show_a_bloated_output_in_red(building_model, tmp_path, monkeypatch, capsys):
+    from PIL import Image
+
+    from shaddr_core import error_maps as EM
+    from shaddr_core import evaluate
+
+    house = _house()
+    truth = upsample_nearest(house, 8)
+    styles = [StyleShape(n, truth, np.full((*truth.shape, 3), 128, np.uint8)) for n in "ab"]
+    monkeypatch.setattr(EM, "eval_styles", lambda category: styles)
+    monkeypatch.setattr(EM, "load_test_shapes", lambda folder, category, limit: [
+        evaluate.EvalShape(5, house, lambda name: styles["ab".index(name)])])
+    paths = EM.error_maps("building", tmp_path / "maps", building_model, tmp_path, size=96)
+    assert paths == [tmp_path / "maps" / "test_shape_5.png"]
+    image = np.asarray(Image.open(paths[0]).convert("RGB")).astype(int)
+    assert image.shape == (96 + 28, 4 * 96, 3)  # style a: output, truth; style b: the same
+
+    def red(cell: np.ndarray) -> float:
+        return ((cell[..., 0] > 120) & (cell[..., 1] < 80) & (cell[..., 2] < 80)).mean()
+
+    # The model fills its whole mask: a coarse voxel of false matter around the house.
+    assert red(image[:96, :96]) > 0.05 and red(image[:96, 192:288]) > 0.05
+    assert red(image[:96, 96:192]) == 0.0  # the truth misses nothing the output has
+    assert main(["error-maps", "--category", "building", "-o", str(tmp_path / "m"),
+                 "--checkpoint", str(building_model), "--styles", "a,nope"]) == 1
+    assert "--styles: no ground truth for nope (known: a, b)" in capsys.readouterr().err
+    assert main(["error-maps", "--category", "building", "-o", str(tmp_path / "m"),
+                 "--checkpoint", str(building_model), "--shapes", "0"]) == 1
+    assert "expected --shapes >= 1" in capsys.readouterr().err

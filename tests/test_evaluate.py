@@ -77,8 +77,9 @@ def test_the_ground_truth_is_the_ceiling_and_a_perfect_model_reaches_it(result):
     gt = result["methods"]["ground_truth"]
     assert result["methods"]["model"] == gt
     for key in ("strict_iou", "loose_iou", "gt_iou", "detail_precision", "detail_recall",
-                "div_iou", "texture_nearest_own"):
+                "carved_precision", "carved_recall", "div_iou", "texture_nearest_own"):
         assert gt[key] == 1.0, key
+    assert gt["added_precision"] == gt["added_recall"] == 0.0  # grooves only: nothing added
     assert gt["texture_distance"] < 0.1  # the style's colours, in other proportions
     assert gt["texture_error"] == 0.0 and gt["texture_contrast"] == 1.0
     assert gt["facade_detail"] > 0.5  # grooved walls: detail that is matched
@@ -88,6 +89,7 @@ def test_nearest_upsampling_keeps_the_input_and_adds_nothing(result):
     near = result["methods"]["nearest"]
     assert near["strict_iou"] == 1.0 and near["loose_iou"] == 1.0
     assert near["detail_precision"] == 0.0 and near["detail_recall"] == 0.0
+    assert near["carved_precision"] == near["carved_recall"] == 0.0
     assert near["div_iou"] == 0.0 and near["div_fscore"] == 0.0  # one geometry for all styles
     assert near["facade_detail"] == 0.0
     assert near["gt_iou"] < 1.0
@@ -112,6 +114,35 @@ def test_format_table_shows_each_metric_for_each_method(result):
     assert recall[1:] == ["1.000", f"{result['methods']['ablation']['detail_recall']:.3f}",
                           "0.000", "1.000"]
     assert "2 test shapes x 2 styles" in lines[-1]
+
+
+def test_exemplar_scores_are_the_paired_figures_on_the_styles_own_shapes():
+    styles = [_styled(_box((1, 0, 1), (3, 3, 3)), n) for n in ("a", "b")]
+    names = [s.name for s in styles]
+
+    def perfect(coarse, t):
+        return E.Output(_styled(coarse, names[t]).occupancy, None)
+
+    def swapped(coarse, t):
+        return perfect(coarse, 1 - t)
+
+    def plain(coarse, t):
+        return E.Output(upsample_nearest(coarse, 8), None)
+
+    scores = E.exemplar_scores(styles, {"model": perfect, "ablation": swapped, "plain": plain},
+                               progress=False)
+    assert list(scores["model"]) == list(E.PAIRED)
+    assert scores["model"]["gt_iou"] == scores["model"]["carved_recall"] == 1.0
+    assert scores["ablation"]["gt_iou"] < 1.0 and scores["ablation"]["detail_recall"] < 1.0
+    assert scores["plain"]["detail_precision"] == scores["plain"]["detail_recall"] == 0.0
+    table = E.format_table({"methods": {"nearest": {"strict_iou": 1.0}}, "test_shapes": 1,
+                            "styles": names, "seconds": 1.0, "exemplars": scores})
+    lines = table.splitlines()
+    at = lines.index("on the exemplars' own coarse shapes (self-reconstruction):")
+    assert lines[at + 1].split() == ["metric", "model", "ablation", "plain"]
+    assert lines[at + 2].split() == ["gt_iou", "1.000", f"{scores['ablation']['gt_iou']:.3f}",
+                                     f"{scores['plain']['gt_iou']:.3f}"]
+    assert len(lines) == at + 2 + len(E.PAIRED)
 
 
 def _write_model(path, style_names: list[str]) -> None:

@@ -273,10 +273,21 @@ def test_detail_precision_and_recall_with_known_detail_sets():
     assert s.recall == pytest.approx(2 / 8)
     assert s.precision == pytest.approx(2 / 3)
     assert s.iou == pytest.approx(M.iou(out, gt))
+    assert (s.added_precision, s.added_recall) == (1.0, 0.5)  # both additions are right
+    assert (s.carved_precision, s.carved_recall) == (0.0, 0.0)  # the one carve is wrong
+    out[1, 0, 0] = False  # one of the truth's carves
+    s = M.detail_scores(out, gt, coarse)
+    assert (s.carved_precision, s.carved_recall) == (0.5, 0.25)
+    assert (s.precision, s.recall) == (pytest.approx(3 / 4), pytest.approx(3 / 8))
     perfect = M.detail_scores(gt, gt, coarse)
     assert (perfect.iou, perfect.precision, perfect.recall) == (1.0, 1.0, 1.0)
     plain = M.detail_scores(up, gt, coarse)
     assert (plain.precision, plain.recall) == (0.0, 0.0)
+    assert (plain.added_precision, plain.carved_recall) == (0.0, 0.0)
+    d = M.detail_voxels(out, gt, coarse)
+    assert d.gt_added.sum() == d.gt_carved.sum() == 4
+    assert d.out_added.sum() == d.out_carved.sum() == 2
+    assert not (d.out_added & up).any() and (d.out_carved <= up).all()
     assert plain.iou == pytest.approx(60 / 68)
 
 
