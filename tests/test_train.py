@@ -286,6 +286,65 @@ def test_random_crops_hold_surface_and_their_masks_are_never_empty(data):
         assert s.target_half.shape == (1, 1, 20, 20, 20)
 
 
+def test_style_crops_come_from_any_of_a_styles_exemplars():
+    styles = [prepare_style(_style(p)) for p in range(2)]
+    box = np.zeros((8, 8, 8), bool)
+    box[2:6, 0:5, 3:7] = True
+
+    def sampler(alternatives):
+        return CropSampler(styles, [box], halo=4, crop=None, margin=2, mask_dilation=1,
+                           rng=np.random.default_rng(3), device=torch.device("cpu"),
+                           alternatives=alternatives)
+
+    # Style 0's other exemplar is style 1's shape, which has ledges where style 0 has holes.
+    mixed = sampler([[styles[1]], []])
+    seen = {bool(torch.equal(mixed.style(0).target_fine,
+                             torch.from_numpy(styles[1].target_fine)[None, None]))
+            for _ in range(12)}
+    assert seen == {True, False}
+    assert all(torch.equal(mixed.style(1).target_fine,
+                           torch.from_numpy(styles[1].target_fine)[None, None])
+               for _ in range(4))
+    # Without alternatives nothing is drawn for them: the random stream is the one it was.
+    a, b = sampler(None), sampler([[], []])
+    for _ in range(3):
+        assert torch.equal(a.content().coarse, b.content().coarse)
+        assert torch.equal(a.style(0).target_fine, b.style(0).target_fine)
+    with pytest.raises(GridError, match="one list per style"):
+        sampler([[]])
+
+
+def test_extra_exemplars_are_train_massings_built_in_each_procedural_style(tmp_path):
+    from shaddr_core import content
+    from shaddr_core.prepare import load_index, prepare
+    from shaddr_core.train.data import extra_exemplars
+
+    folder = prepare("building", tmp_path / "prepared", count=40, progress=False)
+    extras = extra_exemplars(["cabin", "mine", "tudor"], folder, 1, margin=2, resolution=64)
+    assert [len(e) for e in extras] == [1, 0, 1]  # "mine" has no generator
+    train = sorted(e["massing"] for e in load_index(folder)["items"]
+                   if e["split"] == "train" and e["rotation"] == 0)
+    want = content.ground_truth(content.content_item(0, 4 * train[2]), "tudor", 64)
+    np.testing.assert_array_equal(extras[2][0].occupancy,
+                                  prepare_style(want).occupancy)  # style 2: massing slice 2
+    assert all(content.split_of(0, m) == "train" for m in train)
+    assert extra_exemplars(["cabin"], tmp_path / "nowhere", 0, 2, 64) == [[]]
+    with pytest.raises(VoxelFileError, match="prepare"):
+        extra_exemplars(["cabin"], tmp_path / "nowhere", 1, 2, 64)
+    with pytest.raises(VoxelFileError, match="train massings"):
+        extra_exemplars(["cabin"] * 3, folder, len(train), 2, 64)
+
+
+def test_the_multi_exemplar_presets_change_nothing_but_the_exemplars():
+    from dataclasses import replace
+
+    assert PRESETS["cpu-multi"].extra_exemplars == 2 and PRESETS["cpu"].extra_exemplars == 0
+    assert replace(PRESETS["cpu-multi"], name="cpu", extra_exemplars=0) == PRESETS["cpu"]
+    assert not PRESETS["cpu-multi-single"].multiresolution
+    old = {k: v for k, v in PRESETS["cpu"].to_dict().items() if k != "extra_exemplars"}
+    assert TrainPreset.from_dict(old) == PRESETS["cpu"]  # checkpoints from before the field
+
+
 def _orientations(grid: np.ndarray) -> list[np.ndarray]:
     return [orient([grid], t, m)[0] for t in range(4) for m in (False, True)]
 

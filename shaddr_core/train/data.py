@@ -10,11 +10,12 @@ from __future__ import annotations
 
 import logging
 from dataclasses import dataclass
+from pathlib import Path
 
 import numpy as np
 import torch
 
-from shaddr_core.errors import GridError
+from shaddr_core.errors import GridError, VoxelFileError
 from shaddr_core.masks import discriminator_mask
 from shaddr_core.nets.discriminators import output_size
 from shaddr_core.shapes import StyleShape
@@ -101,6 +102,48 @@ def prepare_style(style: StyleShape, margin: int = 2) -> StyleData:
     )
 
 
+def extra_exemplars(style_names: list[str], data_dir: Path, n: int, margin: int,
+                    resolution: int) -> list[list[StyleData]]:
+    """``n`` more exemplars for each style: train-split massings of the prepared folder
+    ``data_dir`` (unturned, never a test massing) built in the style by its procedural
+    generator. Style i takes the train massings ``[i n, (i + 1) n)`` in index order, so no two
+    styles share one. A style without a generator (an imported one) gets none.
+
+    returns : per style, its extra exemplars prepared for training
+    """
+    from tqdm import tqdm
+
+    from shaddr_core import prepare
+    from shaddr_core.procedural.catalog import STYLES
+
+    if n <= 0:
+        return [[] for _ in style_names]
+    try:
+        index = prepare.load_index(data_dir)
+    except VoxelFileError as exc:
+        raise VoxelFileError(exc.path, f"{exc.problem} (extra exemplars are built from the "
+                                       "train massings of a `shaddr-core prepare` folder)"
+                             ) from None
+    items = sorted((e for e in index["items"] if e["split"] == "train" and e["rotation"] == 0),
+                   key=lambda e: e["massing"])
+    if len(items) < n * len(style_names):
+        raise VoxelFileError(Path(data_dir) / prepare.INDEX,
+                             f"{len(items)} train massings, {n} extra exemplars x "
+                             f"{len(style_names)} styles need {n * len(style_names)}")
+    extras: list[list[StyleData]] = [[] for _ in style_names]
+    todo = [i for i, name in enumerate(style_names) if name in STYLES]
+    for name in sorted(set(style_names) - set(STYLES)):
+        log.warning("style %r has no procedural generator: no extra exemplars", name)
+    with tqdm(total=n * len(todo), desc="extra exemplars", unit="shape") as bar:
+        for i in todo:
+            for item in items[i * n:(i + 1) * n]:
+                shape = prepare.ground_truth(data_dir, item["index"], style_names[i],
+                                             resolution=resolution)
+                extras[i].append(prepare_style(shape, margin))
+                bar.update()
+    return extras
+
+
 @dataclass
 class Crop:
     """One training sample (batch of one), as tensors on the training device.
@@ -149,6 +192,8 @@ class CropSampler:
         bounding box, its mirror plane), which is the half a symmetric category generates
     augment : style crops in a random orientation (``_orientation``), so that the generator
         learns detail from local form rather than recognising an exemplar by its whole form
+    alternatives : per style, more exemplars of it (``extra_exemplars``); a style crop then
+        comes from any of the style's shapes, uniformly
     """
 
     def __init__(
@@ -163,6 +208,7 @@ class CropSampler:
         device: torch.device,
         symmetric: bool = False,
         augment: bool = False,
+        alternatives: list[list[StyleData]] | None = None,
     ) -> None:
         if not styles or not contents:
             raise GridError("training needs at least one style shape and one content shape")
@@ -179,7 +225,12 @@ class CropSampler:
         self.device = device
         self.symmetric = symmetric
         self.augment = augment
-        self._surface = [self._surface_of(s.coarse) for s in styles]
+        alternatives = alternatives or [[] for _ in styles]
+        if len(alternatives) != len(styles):
+            raise GridError(f"alternatives: expected one list per style ({len(styles)}), "
+                            f"got {len(alternatives)}")
+        self._shapes = [[(s, self._surface_of(s.coarse)) for s in (first, *more)]
+                        for first, more in zip(styles, alternatives, strict=True)]
         self._content_surface = [self._surface_of(c) for c in contents]
 
     def _middle(self, coarse: np.ndarray) -> int:
@@ -249,8 +300,9 @@ class CropSampler:
     def style(self, index: int) -> Crop:
         """A crop of style ``index``: its coarse input, targets, colours and masks (in a
         random orientation when the sampler augments)."""
-        s = self.styles[index]
-        lo, hi = self._box(s.coarse, self._surface[index])
+        shapes = self._shapes[index]
+        s, surface = shapes[int(self.rng.integers(len(shapes)))] if len(shapes) > 1 else shapes[0]
+        lo, hi = self._box(s.coarse, surface)
         arrays = [*self._coarse(s.coarse, lo, hi),
                   crop_box(s.target_fine, UPSAMPLE * lo, UPSAMPLE * hi)[0],
                   crop_box(s.target_half, 4 * lo, 4 * hi)[0],

@@ -34,6 +34,10 @@ class TrainPreset:
     """Coarse voxels around a whole shape's bounding box (2 = the paper's 16 fine voxels)."""
     augment: bool = False
     """Style crops in random orientations (quarter turns about the vertical, a mirror)."""
+    extra_exemplars: int = 0
+    """More exemplars per style: this many train-split content massings of the prepared data,
+    built in each procedural style (``train.data.extra_exemplars``); a style crop comes from
+    any of its style's shapes. 0 = the paper's one exemplar per style."""
     geometry_steps: int = 40_000
     """Iterations of the geometry phase (one = a D step, a G step, reconstruction steps)."""
     texture_steps: int = 40_000
@@ -172,6 +176,21 @@ CPU_WIDE_SINGLE = replace(
     multiresolution=False,
 )
 
+CPU_MULTI = replace(
+    CPU,
+    # The cpu preset with 3 exemplars per style instead of 1 (a trial: checkpoints/README.md,
+    # session 8).
+    name="cpu-multi",
+    extra_exemplars=2,
+)
+
+CPU_MULTI_SINGLE = replace(
+    CPU_MULTI,
+    # The single-resolution ablation of ``cpu-multi``.
+    name="cpu-multi-single",
+    multiresolution=False,
+)
+
 _SMOKE_GENERATOR = GeneratorConfig(
     backbone_channels=(8,), dilations=(1,), head_channels=((8, 8), (8, 8), (4, 4))
 )
@@ -200,7 +219,8 @@ SMOKE = TrainPreset(
 )
 
 PRESETS: dict[str, TrainPreset] = {
-    p.name: p for p in (PAPER, CPU, CPU_SINGLE, CPU_WIDE, CPU_WIDE_SINGLE, SMOKE)}
+    p.name: p for p in (PAPER, CPU, CPU_SINGLE, CPU_WIDE, CPU_WIDE_SINGLE, CPU_MULTI,
+                        CPU_MULTI_SINGLE, SMOKE)}
 
 
 def get_preset(name: str, **overrides) -> TrainPreset:

@@ -33,7 +33,13 @@ from shaddr_core.train.checkpoint import (
     model_from_checkpoint,
     new_checkpoint,
 )
-from shaddr_core.train.data import CropSampler, StyleData, prepare_style, share
+from shaddr_core.train.data import (
+    CropSampler,
+    StyleData,
+    extra_exemplars,
+    prepare_style,
+    share,
+)
 from shaddr_core.train.geometry import GeometryPhase
 from shaddr_core.train.monitor import LossLog, save_preview, view_image
 from shaddr_core.train.phase import Phase
@@ -119,7 +125,8 @@ class _Run:
     """The state of one phase being trained: the phase, its sampler, its files."""
 
     def __init__(self, job: TrainJob, d: ddp.Dist, ckpt: dict, phase: Phase,
-                 styles: list[StyleData], contents: list[np.ndarray]) -> None:
+                 styles: list[StyleData], contents: list[np.ndarray],
+                 alternatives: list[list[StyleData]]) -> None:
         self.job, self.dist, self.ckpt, self.phase = job, d, ckpt, phase
         self.preset = phase.preset
         self.styles = styles
@@ -146,7 +153,8 @@ class _Run:
         self.sampler = CropSampler(
             styles, mine, phase.halo, self.preset.crop, self.preset.crop_margin,
             mask_dilation=1 if job.category.coarse == 32 else 0, rng=rng, device=d.device,
-            symmetric=job.category.symmetric, augment=self.preset.augment)
+            symmetric=job.category.symmetric, augment=self.preset.augment,
+            alternatives=alternatives)
         self.log = None
         if d.main:
             self.log = LossLog(job.out_dir / f"losses_{phase.name}.csv", phase.loss_names,
@@ -347,6 +355,8 @@ def _train(job: TrainJob, d: ddp.Dist) -> Path:
              "styles": names, "world_size": d.world}, indent=2))
     log.info("preparing %d style shapes, %d content shapes", len(styles), len(contents))
     prepared = [prepare_style(s, preset.crop_margin) for s in styles]
+    alternatives = extra_exemplars(names, job.data_dir, preset.extra_exemplars,
+                                   preset.crop_margin, job.category.fine)
     phases = PHASES if job.phase == "all" else (job.phase,)
     for name in phases:
         state = ckpt["phases"].get(name)
@@ -366,7 +376,7 @@ def _train(job: TrainJob, d: ddp.Dist) -> Path:
                                       "no geometry phase to build the texture phase on")
             phase = TexturePhase(preset, job.category, len(styles), d,
                                  ckpt["phases"]["geometry"]["models"])
-        run = _Run(job, d, ckpt, phase, prepared, contents)
+        run = _Run(job, d, ckpt, phase, prepared, contents, alternatives)
         t0 = time.perf_counter()
         run.run(target)
         if d.main:
