@@ -21,9 +21,9 @@ import numpy as np
 from tqdm import tqdm
 
 from shaddr_core import metrics, paths
-from shaddr_core.errors import CheckpointError, ShaddrError
+from shaddr_core.errors import CheckpointError, ShaddrError, VoxelFileError
 from shaddr_core.evaluate import bundled_checkpoint, eval_styles, load_test_shapes, model_method
-from shaddr_core.preview import View, contact_sheet, png_output, render_voxels, save_png
+from shaddr_core.preview import View, contact_sheet, render_voxels, save_png
 
 AGREE = (200, 200, 200)
 FALSE_ADDED = (220, 40, 40)
@@ -82,15 +82,18 @@ def error_maps(category: str, output_dir: Path, checkpoint: Path | None = None,
         raise ShaddrError(f"--styles: no ground truth for {', '.join(unknown)} "
                          f"(known: {', '.join(known)})")
     output_dir = Path(output_dir)
-    output_dir.mkdir(parents=True, exist_ok=True)
-    run = model_method(category, Path(checkpoint), device, known)
+    try:
+        output_dir.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise VoxelFileError(output_dir, f"cannot make the folder: {exc.strerror}") from None
+    run = model_method(category, Path(checkpoint), device, wanted)
     tests = load_test_shapes(content or paths.default_data_dir(category), category, shapes)
     written = []
     with tqdm(total=len(tests) * len(wanted), desc="error maps", unit="output") as bar:
         for shape in tests:
             images, titles = [], []
             for name in wanted:
-                out = run(shape.coarse, known.index(name)).occupancy
+                out = run(shape.coarse, wanted.index(name)).occupancy
                 gt = shape.ground_truth(name).occupancy
                 scores = metrics.detail_scores(out, gt, shape.coarse)
                 out_colors, gt_colors = error_colors(out, gt, shape.coarse)
@@ -98,7 +101,7 @@ def error_maps(category: str, output_dir: Path, checkpoint: Path | None = None,
                 titles += [f"{name}: output, detail P {scores.precision:.2f} "
                            f"R {scores.recall:.2f}", f"{name}: ground truth"]
                 bar.update()
-            path = png_output(output_dir / f"test_shape_{shape.index}.png")
             sheet = contact_sheet(images, titles, columns=4 if len(wanted) > 1 else 2, tile=size)
+            path = output_dir / f"test_shape_{shape.index}.png"
             written.append(save_png(np.asarray(sheet), path))
     return written

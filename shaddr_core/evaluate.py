@@ -381,7 +381,10 @@ def format_table(result: dict) -> str:
     exemplars = result.get("exemplars")
     if exemplars:
         lines.append("on the exemplars' own coarse shapes (self-reconstruction):")
-        lines.append(" ".join([f"{'metric':<{width}}", *(f"{m:>8}" for m in exemplars)]))
-        lines += [" ".join([f"{k:<{width}}", *(f"{f[k]:>8.3f}" for f in exemplars.values())])
+        ex_cols = [max(len(m), 8) for m in exemplars]
+        lines.append(" ".join([f"{'metric':<{width}}",
+                               *(f"{m:>{w}}" for m, w in zip(exemplars, ex_cols, strict=True))]))
+        lines += [" ".join([f"{k:<{width}}", *(f"{f[k]:>{w}.3f}" for f, w in
+                                               zip(exemplars.values(), ex_cols, strict=True))])
                   for k in PAIRED]
     return "\n".join(lines)

@@ -266,7 +266,8 @@ def test_error_maps_show_a_bloated_output_in_red(building_model, tmp_path, monke
 
     # The model fills its whole mask: a coarse voxel of false matter around the house.
     assert red(image[:96, :96]) > 0.05 and red(image[:96, 192:288]) > 0.05
-    assert red(image[:96, 96:192]) == 0.0  # the truth misses nothing the output has
+    truth = image[:96, 96:192]  # it has everything the truth has: no blue, no orange there
+    assert (truth.max(axis=-1) - truth.min(axis=-1)).max() < 40
     assert main(["error-maps", "--category", "building", "-o", str(tmp_path / "m"),
                  "--checkpoint", str(building_model), "--styles", "a,nope"]) == 1
     assert "--styles: no ground truth for nope (known: a, b)" in capsys.readouterr().err

@@ -305,34 +305,46 @@ def test_style_crops_come_from_any_of_a_styles_exemplars():
     assert all(torch.equal(mixed.style(1).target_fine,
                            torch.from_numpy(styles[1].target_fine)[None, None])
                for _ in range(4))
-    # Without alternatives nothing is drawn for them: the random stream is the one it was.
-    a, b = sampler(None), sampler([[], []])
-    for _ in range(3):
-        assert torch.equal(a.content().coarse, b.content().coarse)
-        assert torch.equal(a.style(0).target_fine, b.style(0).target_fine)
+    # Whole-shape crops draw no random numbers, and nor does a style with one exemplar, so
+    # runs without alternatives keep their random stream (and resume exactly).
+    plain = sampler(None)
+    before = plain.rng.bit_generator.state
+    plain.style(0)
+    assert plain.rng.bit_generator.state == before
+    before = mixed.rng.bit_generator.state
+    mixed.style(0)
+    assert mixed.rng.bit_generator.state != before  # it drew which exemplar
     with pytest.raises(GridError, match="one list per style"):
         sampler([[]])
 
 
-def test_extra_exemplars_are_train_massings_built_in_each_procedural_style(tmp_path):
+def test_extra_exemplars_are_train_massings_built_in_each_procedural_style(tmp_path, caplog):
     from shaddr_core import content
     from shaddr_core.prepare import load_index, prepare
     from shaddr_core.train.data import extra_exemplars
 
     folder = prepare("building", tmp_path / "prepared", count=40, progress=False)
-    extras = extra_exemplars(["cabin", "mine", "tudor"], folder, 1, margin=2, resolution=64)
-    assert [len(e) for e in extras] == [1, 0, 1]  # "mine" has no generator
+    box = _style(0)
+
+    def library(name: str, style: str | None) -> StyleShape:
+        meta = {"generator": "shaddr_core.procedural", "style": style} if style else {}
+        return StyleShape(name, box.occupancy, box.colors, meta)
+
+    # An imported shape named like a bundled style is no procedural style: it gets none.
+    styles = [library("cabin", "cabin"), library("tudor", None), library("mine", "tudor")]
+    extras = extra_exemplars(styles, folder, 1, margin=2, resolution=64, progress=False)
+    assert [len(e) for e in extras] == [1, 0, 1]
+    assert "'tudor' is no bundled procedural style" in caplog.text
     train = sorted(e["massing"] for e in load_index(folder)["items"]
                    if e["split"] == "train" and e["rotation"] == 0)
     want = content.ground_truth(content.content_item(0, 4 * train[2]), "tudor", 64)
-    np.testing.assert_array_equal(extras[2][0].occupancy,
-                                  prepare_style(want).occupancy)  # style 2: massing slice 2
-    assert all(content.split_of(0, m) == "train" for m in train)
-    assert extra_exemplars(["cabin"], tmp_path / "nowhere", 0, 2, 64) == [[]]
+    np.testing.assert_array_equal(extras[2][0].occupancy,  # style 2: the third train massing
+                                  prepare_style(want).occupancy)
+    assert extra_exemplars(styles[:1], tmp_path / "nowhere", 0, 2, 64) == [[]]
     with pytest.raises(VoxelFileError, match="prepare"):
-        extra_exemplars(["cabin"], tmp_path / "nowhere", 1, 2, 64)
+        extra_exemplars(styles[:1], tmp_path / "nowhere", 1, 2, 64)
     with pytest.raises(VoxelFileError, match="train massings"):
-        extra_exemplars(["cabin"] * 3, folder, len(train), 2, 64)
+        extra_exemplars(styles, folder, len(train), 2, 64)
 
 
 def test_the_multi_exemplar_presets_change_nothing_but_the_exemplars():

@@ -102,12 +102,13 @@ def prepare_style(style: StyleShape, margin: int = 2) -> StyleData:
     )
 
 
-def extra_exemplars(style_names: list[str], data_dir: Path, n: int, margin: int,
-                    resolution: int) -> list[list[StyleData]]:
+def extra_exemplars(styles: list[StyleShape], data_dir: Path, n: int, margin: int,
+                    resolution: int, progress: bool = True) -> list[list[StyleData]]:
     """``n`` more exemplars for each style: train-split massings of the prepared folder
     ``data_dir`` (unturned, never a test massing) built in the style by its procedural
     generator. Style i takes the train massings ``[i n, (i + 1) n)`` in index order, so no two
-    styles share one. A style without a generator (an imported one) gets none.
+    styles share one. A style shape that is not a bundled procedural style (an imported or
+    edited one) gets none, with a warning.
 
     returns : per style, its extra exemplars prepared for training
     """
@@ -116,8 +117,10 @@ def extra_exemplars(style_names: list[str], data_dir: Path, n: int, margin: int,
     from shaddr_core import prepare
     from shaddr_core.procedural.catalog import STYLES
 
-    if n <= 0:
-        return [[] for _ in style_names]
+    if n < 0:
+        raise ValueError(f"extra exemplars: expected n >= 0, got {n}")
+    if n == 0:
+        return [[] for _ in styles]
     try:
         index = prepare.load_index(data_dir)
     except VoxelFileError as exc:
@@ -126,18 +129,22 @@ def extra_exemplars(style_names: list[str], data_dir: Path, n: int, margin: int,
                              ) from None
     items = sorted((e for e in index["items"] if e["split"] == "train" and e["rotation"] == 0),
                    key=lambda e: e["massing"])
-    if len(items) < n * len(style_names):
+    if len(items) < n * len(styles):
         raise VoxelFileError(Path(data_dir) / prepare.INDEX,
                              f"{len(items)} train massings, {n} extra exemplars x "
-                             f"{len(style_names)} styles need {n * len(style_names)}")
-    extras: list[list[StyleData]] = [[] for _ in style_names]
-    todo = [i for i, name in enumerate(style_names) if name in STYLES]
-    for name in sorted(set(style_names) - set(STYLES)):
-        log.warning("style %r has no procedural generator: no extra exemplars", name)
-    with tqdm(total=n * len(todo), desc="extra exemplars", unit="shape") as bar:
+                             f"{len(styles)} styles need {n * len(styles)}")
+    todo = []
+    for i, s in enumerate(styles):
+        if s.meta.get("generator") == "shaddr_core.procedural" and s.meta.get("style") in STYLES:
+            todo.append(i)
+        else:
+            log.warning("style %r is no bundled procedural style: no extra exemplars", s.name)
+    extras: list[list[StyleData]] = [[] for _ in styles]
+    with tqdm(total=n * len(todo), desc="extra exemplars", unit="shape",
+              disable=not progress) as bar:
         for i in todo:
             for item in items[i * n:(i + 1) * n]:
-                shape = prepare.ground_truth(data_dir, item["index"], style_names[i],
+                shape = prepare.ground_truth(data_dir, item["index"], styles[i].meta["style"],
                                              resolution=resolution)
                 extras[i].append(prepare_style(shape, margin))
                 bar.update()
