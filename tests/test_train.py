@@ -337,14 +337,16 @@ def test_extra_exemplars_are_train_massings_built_in_each_procedural_style(tmp_p
     assert "'tudor' is no bundled procedural style" in caplog.text
     train = sorted(e["massing"] for e in load_index(folder)["items"]
                    if e["split"] == "train" and e["rotation"] == 0)
-    want = content.ground_truth(content.content_item(0, 4 * train[2]), "tudor", 64)
-    np.testing.assert_array_equal(extras[2][0].occupancy,  # style 2: the third train massing
+    want = content.ground_truth(content.content_item(0, 4 * train[0]), "tudor", 64)
+    np.testing.assert_array_equal(extras[2][0].occupancy,  # every style: the first train massing
                                   prepare_style(want).occupancy)
+    other = content.ground_truth(content.content_item(0, 4 * train[0]), "cabin", 64)
+    np.testing.assert_array_equal(extras[0][0].occupancy, prepare_style(other).occupancy)
     assert extra_exemplars(styles[:1], tmp_path / "nowhere", 0, 2, 64) == [[]]
     with pytest.raises(VoxelFileError, match="prepare"):
         extra_exemplars(styles[:1], tmp_path / "nowhere", 1, 2, 64)
     with pytest.raises(VoxelFileError, match="train massings"):
-        extra_exemplars(styles, folder, len(train), 2, 64)
+        extra_exemplars(styles, folder, len(train) + 1, 2, 64)
 
 
 def test_the_multi_exemplar_presets_change_nothing_but_the_exemplars():

@@ -106,9 +106,10 @@ def extra_exemplars(styles: list[StyleShape], data_dir: Path, n: int, margin: in
                     resolution: int, progress: bool = True) -> list[list[StyleData]]:
     """``n`` more exemplars for each style: train-split massings of the prepared folder
     ``data_dir`` (unturned, never a test massing) built in the style by its procedural
-    generator. Style i takes the train massings ``[i n, (i + 1) n)`` in index order, so no two
-    styles share one. A style shape that is not a bundled procedural style (an imported or
-    edited one) gets none, with a warning.
+    generator. Every style takes the same first ``n`` train massings in index order, so that
+    only the style tells two crops of a massing apart (with a pair of its own per style, Div-IoU
+    fell twice as far: checkpoints/README.md). A style shape that is not a bundled procedural
+    style (an imported or edited one) gets none, with a warning.
 
     returns : per style, its extra exemplars prepared for training
     """
@@ -129,10 +130,9 @@ def extra_exemplars(styles: list[StyleShape], data_dir: Path, n: int, margin: in
                              ) from None
     items = sorted((e for e in index["items"] if e["split"] == "train" and e["rotation"] == 0),
                    key=lambda e: e["massing"])
-    if len(items) < n * len(styles):
+    if len(items) < n:
         raise VoxelFileError(Path(data_dir) / prepare.INDEX,
-                             f"{len(items)} train massings, {n} extra exemplars x "
-                             f"{len(styles)} styles need {n * len(styles)}")
+                             f"{len(items)} train massings, {n} extra exemplars need {n}")
     todo = []
     for i, s in enumerate(styles):
         if s.meta.get("generator") == "shaddr_core.procedural" and s.meta.get("style") in STYLES:
@@ -143,7 +143,7 @@ def extra_exemplars(styles: list[StyleShape], data_dir: Path, n: int, margin: in
     with tqdm(total=n * len(todo), desc="extra exemplars", unit="shape",
               disable=not progress) as bar:
         for i in todo:
-            for item in items[i * n:(i + 1) * n]:
+            for item in items[:n]:
                 shape = prepare.ground_truth(data_dir, item["index"], styles[i].meta["style"],
                                              resolution=resolution)
                 extras[i].append(prepare_style(shape, margin))
