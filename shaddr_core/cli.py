@@ -88,8 +88,9 @@ def _add_train(sub) -> None:
     p.add_argument("--category", required=True, choices=sorted(CATEGORIES))
     p.add_argument("--phase", choices=("geometry", "texture", "all"), default="all")
     p.add_argument("--preset", default=None,
-                   help="paper, cpu, cpu-single, cpu-wide, cpu-wide-single or smoke (default: "
-                        "cpu on CPU, paper on CUDA); with --resume: continue with the run's "
+                   help="a name from shaddr_core/train/presets.py: paper, cpu, cpu-single, "
+                        "smoke or a trial preset there (default: cpu on CPU, paper on CUDA); "
+                        "with --resume: continue with the run's "
                         "preset as defined now (changed discriminators start anew)")
     p.add_argument("--steps", type=int, default=None, help="iterations per phase")
     p.add_argument("--out", type=Path, default=None,

@@ -314,6 +314,11 @@ def test_style_crops_come_from_any_of_a_styles_exemplars():
     before = mixed.rng.bit_generator.state
     mixed.style(0)
     assert mixed.rng.bit_generator.state != before  # it drew which exemplar
+    before = mixed.rng.bit_generator.state
+    assert all(torch.equal(mixed.style(0, extras=False).target_fine,
+                           torch.from_numpy(styles[0].target_fine)[None, None])
+               for _ in range(6))
+    assert mixed.rng.bit_generator.state == before  # the bundled exemplar alone: no draw
     with pytest.raises(GridError, match="one list per style"):
         sampler([[]])
 
@@ -355,7 +360,12 @@ def test_the_multi_exemplar_presets_change_nothing_but_the_exemplars():
     assert PRESETS["cpu-multi"].extra_exemplars == 2 and PRESETS["cpu"].extra_exemplars == 0
     assert replace(PRESETS["cpu-multi"], name="cpu", extra_exemplars=0) == PRESETS["cpu"]
     assert not PRESETS["cpu-multi-single"].multiresolution
-    old = {k: v for k, v in PRESETS["cpu"].to_dict().items() if k != "extra_exemplars"}
+    assert replace(PRESETS["cpu-multi-recon"], name="cpu-multi",
+                   extra_adversarial=True) == PRESETS["cpu-multi"]
+    assert replace(PRESETS["cpu-multi-recon-single"], name="cpu-multi-recon",
+                   multiresolution=True) == PRESETS["cpu-multi-recon"]
+    old = {k: v for k, v in PRESETS["cpu"].to_dict().items()
+           if k not in ("extra_exemplars", "extra_adversarial")}
     assert TrainPreset.from_dict(old) == PRESETS["cpu"]  # checkpoints from before the field
 
 
@@ -523,3 +533,34 @@ def test_init_fine_tunes_a_run_under_a_preset_with_the_same_weight_shapes(data, 
     with pytest.raises(ShaddrError, match="cannot resume"):
         train(TrainJob(get_category("building"), wide, "geometry", new, data / "content",
                        data / "styles", steps=8, resume=True, init=src))
+
+
+@pytest.mark.parametrize("phase_name", ["geometry", "texture"])
+def test_extra_adversarial_off_gives_the_discriminators_only_the_bundled_exemplar(
+        phase_name, one_thread):
+    from dataclasses import replace
+
+    from shaddr_core.train.ddp import Dist
+    from shaddr_core.train.geometry import GeometryPhase
+    from shaddr_core.train.texture import TexturePhase
+
+    styles = [prepare_style(_style(p)) for p in range(2)]
+    calls = []
+
+    class Recording(CropSampler):
+        def style(self, index, extras=True):
+            calls.append(extras)
+            return super().style(index, extras)
+
+    sampler = Recording(styles, [s.coarse for s in styles], halo=3, crop=5, margin=2,
+                        mask_dilation=1, rng=np.random.default_rng(0),
+                        device=torch.device("cpu"), alternatives=[[styles[1]], [styles[0]]])
+    preset = replace(PRESETS["smoke"], extra_adversarial=False, warmup_steps=0)
+    d, category = Dist(0, 1, torch.device("cpu")), get_category("building")
+    geometry = GeometryPhase(preset, category, 2, d)
+    phase = geometry if phase_name == "geometry" else TexturePhase(
+        preset, category, 2, d, geometry.models_state())
+    sampler.halo = phase.halo
+    n = preset.recon_steps_at(0)
+    phase.step(0, sampler)
+    assert calls == [False] + [True] * n  # the real patch, then the reconstruction pairs

@@ -200,7 +200,7 @@ class CropSampler:
     augment : style crops in a random orientation (``_orientation``), so that the generator
         learns detail from local form rather than recognising an exemplar by its whole form
     alternatives : per style, more exemplars of it (``extra_exemplars``); a style crop then
-        comes from any of the style's shapes, uniformly
+        comes from any of the style's shapes, uniformly, unless ``style(extras=False)``
     """
 
     def __init__(
@@ -304,10 +304,11 @@ class CropSampler:
     def random_style(self) -> int:
         return int(self.rng.integers(len(self.styles)))
 
-    def style(self, index: int) -> Crop:
+    def style(self, index: int, extras: bool = True) -> Crop:
         """A crop of style ``index``: its coarse input, targets, colours and masks (in a
-        random orientation when the sampler augments)."""
-        shapes = self._shapes[index]
+        random orientation when the sampler augments); from its first (bundled) exemplar
+        alone unless ``extras``."""
+        shapes = self._shapes[index] if extras else self._shapes[index][:1]
         s, surface = shapes[int(self.rng.integers(len(shapes)))] if len(shapes) > 1 else shapes[0]
         lo, hi = self._box(s.coarse, surface)
         arrays = [*self._coarse(s.coarse, lo, hi),

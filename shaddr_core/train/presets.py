@@ -38,6 +38,10 @@ class TrainPreset:
     """More exemplars per style: this many train-split content massings of the prepared data,
     built in each procedural style (``train.data.extra_exemplars``); a style crop comes from
     any of its style's shapes. 0 = the paper's one exemplar per style."""
+    extra_adversarial: bool = True
+    """False: the extra exemplars feed only the reconstruction terms, and the discriminators'
+    real patches come from the bundled exemplar alone (the style the outputs should look
+    like)."""
     geometry_steps: int = 40_000
     """Iterations of the geometry phase (one = a D step, a G step, reconstruction steps)."""
     texture_steps: int = 40_000
@@ -191,6 +195,21 @@ CPU_MULTI_SINGLE = replace(
     multiresolution=False,
 )
 
+CPU_MULTI_RECON = replace(
+    CPU_MULTI,
+    # ``cpu-multi`` with the extra exemplars as reconstruction pairs only: the discriminators
+    # see the bundled exemplar alone (a trial: checkpoints/README.md, session 9).
+    name="cpu-multi-recon",
+    extra_adversarial=False,
+)
+
+CPU_MULTI_RECON_SINGLE = replace(
+    CPU_MULTI_RECON,
+    # The single-resolution ablation of ``cpu-multi-recon``.
+    name="cpu-multi-recon-single",
+    multiresolution=False,
+)
+
 _SMOKE_GENERATOR = GeneratorConfig(
     backbone_channels=(8,), dilations=(1,), head_channels=((8, 8), (8, 8), (4, 4))
 )
@@ -220,7 +239,7 @@ SMOKE = TrainPreset(
 
 PRESETS: dict[str, TrainPreset] = {
     p.name: p for p in (PAPER, CPU, CPU_SINGLE, CPU_WIDE, CPU_WIDE_SINGLE, CPU_MULTI,
-                        CPU_MULTI_SINGLE, SMOKE)}
+                        CPU_MULTI_SINGLE, CPU_MULTI_RECON, CPU_MULTI_RECON_SINGLE, SMOKE)}
 
 
 def get_preset(name: str, **overrides) -> TrainPreset:
