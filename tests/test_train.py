@@ -314,7 +314,7 @@ def test_style_crops_come_from_any_of_a_styles_exemplars():
     before = mixed.rng.bit_generator.state
     mixed.style(0)
     assert mixed.rng.bit_generator.state != before  # it drew which exemplar
-    before = mixed.rng.bit_generator.state
+    before = mixed.rng.bit_generator.state  # (whole-shape crops, no augmentation: no draws)
     assert all(torch.equal(mixed.style(0, extras=False).target_fine,
                            torch.from_numpy(styles[0].target_fine)[None, None])
                for _ in range(6))
@@ -367,6 +367,10 @@ def test_the_multi_exemplar_presets_change_nothing_but_the_exemplars():
     old = {k: v for k, v in PRESETS["cpu"].to_dict().items()
            if k not in ("extra_exemplars", "extra_adversarial")}
     assert TrainPreset.from_dict(old) == PRESETS["cpu"]  # checkpoints from before the field
+    session8 = {k: v for k, v in PRESETS["cpu-multi"].to_dict().items()
+                if k != "extra_adversarial"}  # a cpu-multi run from before extra_adversarial
+    assert TrainPreset.from_dict(session8) == PRESETS["cpu-multi"]
+    assert TrainPreset.from_dict(session8).extra_adversarial
 
 
 def _orientations(grid: np.ndarray) -> list[np.ndarray]:
@@ -535,9 +539,10 @@ def test_init_fine_tunes_a_run_under_a_preset_with_the_same_weight_shapes(data, 
                        data / "styles", steps=8, resume=True, init=src))
 
 
+@pytest.mark.parametrize("adversarial", [False, True])
 @pytest.mark.parametrize("phase_name", ["geometry", "texture"])
-def test_extra_adversarial_off_gives_the_discriminators_only_the_bundled_exemplar(
-        phase_name, one_thread):
+def test_extra_adversarial_decides_whether_the_discriminators_see_the_extras(
+        phase_name, adversarial, one_thread):
     from dataclasses import replace
 
     from shaddr_core.train.ddp import Dist
@@ -555,7 +560,7 @@ def test_extra_adversarial_off_gives_the_discriminators_only_the_bundled_exempla
     sampler = Recording(styles, [s.coarse for s in styles], halo=3, crop=5, margin=2,
                         mask_dilation=1, rng=np.random.default_rng(0),
                         device=torch.device("cpu"), alternatives=[[styles[1]], [styles[0]]])
-    preset = replace(PRESETS["smoke"], extra_adversarial=False, warmup_steps=0)
+    preset = replace(PRESETS["smoke"], extra_adversarial=adversarial, warmup_steps=0)
     d, category = Dist(0, 1, torch.device("cpu")), get_category("building")
     geometry = GeometryPhase(preset, category, 2, d)
     phase = geometry if phase_name == "geometry" else TexturePhase(
@@ -563,4 +568,4 @@ def test_extra_adversarial_off_gives_the_discriminators_only_the_bundled_exempla
     sampler.halo = phase.halo
     n = preset.recon_steps_at(0)
     phase.step(0, sampler)
-    assert calls == [False] + [True] * n  # the real patch, then the reconstruction pairs
+    assert calls == [adversarial] + [True] * n  # the real patch, then the reconstruction pairs

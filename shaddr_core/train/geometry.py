@@ -110,7 +110,7 @@ class GeometryPhase(Phase):
         """One iteration; returns its losses (``loss_names``; GAN terms NaN in warm-up)."""
         losses = {"d": float("nan"), "g": float("nan")}
         if step >= self.preset.warmup_steps:
-            real = sampler.style(sampler.random_style(), self.preset.extra_adversarial)
+            real = sampler.style(sampler.random_style(), extras=self.preset.extra_adversarial)
             fake_in = sampler.content()
             losses["d"] = self._d_step(real, fake_in)
             losses["g"] = self._g_step(real, fake_in)

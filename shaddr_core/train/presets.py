@@ -198,7 +198,7 @@ CPU_MULTI_SINGLE = replace(
 CPU_MULTI_RECON = replace(
     CPU_MULTI,
     # ``cpu-multi`` with the extra exemplars as reconstruction pairs only: the discriminators
-    # see the bundled exemplar alone (a trial: checkpoints/README.md, session 9).
+    # see the bundled exemplar alone. The shipped building model (checkpoints/README.md).
     name="cpu-multi-recon",
     extra_adversarial=False,
 )

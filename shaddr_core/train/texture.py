@@ -151,7 +151,7 @@ class TexturePhase(Phase):
 
     def step(self, step: int, sampler: CropSampler) -> dict[str, float]:
         """One iteration; returns its losses (``loss_names``)."""
-        real = sampler.style(sampler.random_style(), self.preset.extra_adversarial)
+        real = sampler.style(sampler.random_style(), extras=self.preset.extra_adversarial)
         fake_in = sampler.content()
         real_masks = image_masks(real, self.views)
         fake_masks = image_masks(fake_in, self.views)
