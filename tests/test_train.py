@@ -302,6 +302,10 @@ def test_style_crops_come_from_any_of_a_styles_exemplars():
                              torch.from_numpy(styles[1].target_fine)[None, None]))
             for _ in range(12)}
     assert seen == {True, False}
+    crops = [mixed.style(0) for _ in range(12)]
+    assert {c.exemplar for c in crops} == {0, 1}
+    assert all(torch.equal(c.target_fine, torch.from_numpy(styles[c.exemplar].target_fine)
+                           [None, None]) for c in crops)  # style 0's exemplar 1 is styles[1]
     assert all(torch.equal(mixed.style(1).target_fine,
                            torch.from_numpy(styles[1].target_fine)[None, None])
                for _ in range(4))
@@ -362,10 +366,12 @@ def test_the_multi_exemplar_presets_change_nothing_but_the_exemplars():
     assert not PRESETS["cpu-multi-single"].multiresolution
     assert replace(PRESETS["cpu-multi-recon"], name="cpu-multi",
                    extra_adversarial=True) == PRESETS["cpu-multi"]
+    assert replace(PRESETS["cpu-multi-recon-fine"], name="cpu-multi-recon",
+                   extra_half_recon=True) == PRESETS["cpu-multi-recon"]
     assert replace(PRESETS["cpu-multi-recon-single"], name="cpu-multi-recon",
                    multiresolution=True) == PRESETS["cpu-multi-recon"]
     old = {k: v for k, v in PRESETS["cpu"].to_dict().items()
-           if k not in ("extra_exemplars", "extra_adversarial")}
+           if k not in ("extra_exemplars", "extra_adversarial", "extra_half_recon")}
     assert TrainPreset.from_dict(old) == PRESETS["cpu"]  # checkpoints from before the field
     session8 = {k: v for k, v in PRESETS["cpu-multi"].to_dict().items()
                 if k != "extra_adversarial"}  # a cpu-multi run from before extra_adversarial
@@ -569,3 +575,33 @@ def test_extra_adversarial_decides_whether_the_discriminators_see_the_extras(
     n = preset.recon_steps_at(0)
     phase.step(0, sampler)
     assert calls == [adversarial] + [True] * n  # the real patch, then the reconstruction pairs
+
+
+@pytest.mark.parametrize("half_recon", [False, True])
+def test_extra_half_recon_decides_whether_the_extras_train_the_half_output(half_recon,
+                                                                           one_thread):
+    from dataclasses import replace
+
+    from shaddr_core.train.ddp import Dist
+    from shaddr_core.train.geometry import GeometryPhase
+
+    styles = [prepare_style(_style(p)) for p in range(2)]
+    sampler = CropSampler(styles, [s.coarse for s in styles], halo=3, crop=5, margin=2,
+                          mask_dilation=1, rng=np.random.default_rng(0),
+                          device=torch.device("cpu"), alternatives=[[styles[1]], [styles[0]]])
+    preset = replace(PRESETS["smoke"], extra_half_recon=half_recon)
+    phase = GeometryPhase(preset, get_category("building"), 2, Dist(0, 1, torch.device("cpu")))
+    sampler.halo = phase.halo
+    to_half = phase.generator.outputs["to_half"].weight
+
+    def changed(crop) -> tuple[bool, float]:
+        before = to_half.detach().clone()
+        _, half = phase._recon_step(crop)
+        return not torch.equal(before, to_half.detach()), half
+
+    extra = next(c for c in (sampler.style(0) for _ in range(50)) if c.exemplar == 1)
+    bundled = sampler.style(0, extras=False)
+    moved, half = changed(extra)
+    assert moved == half_recon and (half == half) == half_recon  # NaN when not used
+    moved, half = changed(bundled)
+    assert moved and half == half  # the bundled exemplar always trains the K/2 output

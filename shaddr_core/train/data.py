@@ -160,6 +160,8 @@ class Crop:
     mask_fine, mask_half : (1, 1, o0, ...) float, discriminator masks at K and K/2
     style : (1,) long; for a style crop also target_fine (1, 1, 8n0, ...), target_half
         (1, 1, 4n0, ...) and colors (1, 3, 8n0, ...) float in [0, 1]; None for content
+    exemplar : which of its style's exemplars a style crop comes from (0 = the bundled one,
+        then the extras in order)
     """
 
     coarse: torch.Tensor
@@ -170,6 +172,7 @@ class Crop:
     target_fine: torch.Tensor | None = None
     target_half: torch.Tensor | None = None
     colors: torch.Tensor | None = None
+    exemplar: int = 0
 
 
 def orient(arrays: list[np.ndarray], turns: int, mirror: bool) -> list[np.ndarray]:
@@ -309,7 +312,8 @@ class CropSampler:
         random orientation when the sampler augments); from its first (bundled) exemplar
         alone unless ``extras``."""
         shapes = self._shapes[index] if extras else self._shapes[index][:1]
-        s, surface = shapes[int(self.rng.integers(len(shapes)))] if len(shapes) > 1 else shapes[0]
+        exemplar = int(self.rng.integers(len(shapes))) if len(shapes) > 1 else 0
+        s, surface = shapes[exemplar]
         lo, hi = self._box(s.coarse, surface)
         arrays = [*self._coarse(s.coarse, lo, hi),
                   crop_box(s.target_fine, UPSAMPLE * lo, UPSAMPLE * hi)[0],
@@ -323,4 +327,5 @@ class CropSampler:
         crop.target_fine = self._tensor(fine)[None, None]
         crop.target_half = self._tensor(half)[None, None]
         crop.colors = self._tensor(colors / 255.0).permute(3, 0, 1, 2)[None]
+        crop.exemplar = exemplar
         return crop

@@ -97,9 +97,11 @@ class GeometryPhase(Phase):
         return float(loss.detach())
 
     def _recon_step(self, crop: Crop) -> tuple[float, float]:
+        """One reconstruction update; returns its K and K/2 terms (K/2 NaN when not used:
+        no K/2 output, or an extra exemplar's crop under ``extra_half_recon`` False)."""
         out = self._fake(self.model_ddp, crop, crop.style)
         fine = reconstruction_loss(out["fine"].float(), crop.target_fine)
-        if "half" not in out:
+        if "half" not in out or (crop.exemplar and not self.preset.extra_half_recon):
             self.update(self.opt_g, self.category.beta * fine)
             return float(fine.detach()), float("nan")
         half = reconstruction_loss(out["half"].float(), crop.target_half)
@@ -116,8 +118,9 @@ class GeometryPhase(Phase):
             losses["g"] = self._g_step(real, fake_in)
         n = self.preset.recon_steps_at(step)
         recon = [self._recon_step(sampler.style(sampler.random_style())) for _ in range(n)]
+        halves = [r[1] for r in recon if r[1] == r[1]]  # not NaN
         losses["recon_fine"] = sum(r[0] for r in recon) / n
-        losses["recon_half"] = sum(r[1] for r in recon) / n
+        losses["recon_half"] = sum(halves) / len(halves) if halves else float("nan")
         return losses
 
     def preview_generate(self, coarse: torch.Tensor, style: int) -> tuple[torch.Tensor, None]:

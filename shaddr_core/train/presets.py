@@ -42,6 +42,10 @@ class TrainPreset:
     """False: the extra exemplars feed only the reconstruction terms, and the discriminators'
     real patches come from the bundled exemplar alone (the style the outputs should look
     like)."""
+    extra_half_recon: bool = True
+    """False: reconstruction crops from the extra exemplars train the K output alone; the K/2
+    output reconstructs the bundled exemplar only (shared massings pull the styles' K/2
+    outputs together: checkpoints/README.md, session 10)."""
     geometry_steps: int = 40_000
     """Iterations of the geometry phase (one = a D step, a G step, reconstruction steps)."""
     texture_steps: int = 40_000
@@ -203,6 +207,14 @@ CPU_MULTI_RECON = replace(
     extra_adversarial=False,
 )
 
+CPU_MULTI_RECON_FINE = replace(
+    CPU_MULTI_RECON,
+    # ``cpu-multi-recon`` with the extras reconstructing the K output only. Its ablation is
+    # ``cpu-multi-recon-single`` (no K/2 output, so the field changes nothing there).
+    name="cpu-multi-recon-fine",
+    extra_half_recon=False,
+)
+
 CPU_MULTI_RECON_SINGLE = replace(
     CPU_MULTI_RECON,
     # The single-resolution ablation of ``cpu-multi-recon``.
@@ -239,7 +251,8 @@ SMOKE = TrainPreset(
 
 PRESETS: dict[str, TrainPreset] = {
     p.name: p for p in (PAPER, CPU, CPU_SINGLE, CPU_WIDE, CPU_WIDE_SINGLE, CPU_MULTI,
-                        CPU_MULTI_SINGLE, CPU_MULTI_RECON, CPU_MULTI_RECON_SINGLE, SMOKE)}
+                        CPU_MULTI_SINGLE, CPU_MULTI_RECON, CPU_MULTI_RECON_FINE,
+                        CPU_MULTI_RECON_SINGLE, SMOKE)}
 
 
 def get_preset(name: str, **overrides) -> TrainPreset:
