@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 import os
 import signal
 import subprocess
@@ -602,6 +603,6 @@ def test_extra_half_recon_decides_whether_the_extras_train_the_half_output(half_
     extra = next(c for c in (sampler.style(0) for _ in range(50)) if c.exemplar == 1)
     bundled = sampler.style(0, extras=False)
     moved, half = changed(extra)
-    assert moved == half_recon and (half == half) == half_recon  # NaN when not used
+    assert moved == half_recon and math.isnan(half) != half_recon  # NaN when not used
     moved, half = changed(bundled)
-    assert moved and half == half  # the bundled exemplar always trains the K/2 output
+    assert moved and not math.isnan(half)  # the bundled exemplar always trains the K/2 output

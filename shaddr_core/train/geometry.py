@@ -10,6 +10,8 @@ fine and half targets, weight beta). Warm-up iterations do reconstruction only.
 
 from __future__ import annotations
 
+import math
+
 import torch
 from torch import nn
 
@@ -118,7 +120,7 @@ class GeometryPhase(Phase):
             losses["g"] = self._g_step(real, fake_in)
         n = self.preset.recon_steps_at(step)
         recon = [self._recon_step(sampler.style(sampler.random_style())) for _ in range(n)]
-        halves = [r[1] for r in recon if r[1] == r[1]]  # not NaN
+        halves = [r[1] for r in recon if not math.isnan(r[1])]
         losses["recon_fine"] = sum(r[0] for r in recon) / n
         losses["recon_half"] = sum(halves) / len(halves) if halves else float("nan")
         return losses

@@ -44,8 +44,8 @@ class TrainPreset:
     like)."""
     extra_half_recon: bool = True
     """False: reconstruction crops from the extra exemplars train the K output alone; the K/2
-    output reconstructs the bundled exemplar only (shared massings pull the styles' K/2
-    outputs together: checkpoints/README.md, session 10)."""
+    output reconstructs the bundled exemplar only (a test of whether the extras merge the
+    styles through the K/2 path; they do not: checkpoints/README.md, session 11)."""
     geometry_steps: int = 40_000
     """Iterations of the geometry phase (one = a D step, a G step, reconstruction steps)."""
     texture_steps: int = 40_000
