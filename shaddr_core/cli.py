@@ -99,7 +99,9 @@ def _add_train(sub) -> None:
     p.add_argument("--init", type=Path, default=None, metavar="RUN",
                    help="start a new run from another run's checkpoint (weights, optimizers, "
                         "steps) under --preset, whose weight shapes must match: a fine-tune, "
-                        "e.g. cpu -> cpu-wide")
+                        "e.g. cpu -> cpu-wide; or from a model file (generators only, new "
+                        "discriminators and optimizers), e.g. checkpoints/building/ablation; "
+                        "a folder's model.pt adds the phases its checkpoint.pt lacks")
     p.add_argument("--device", choices=("cpu", "cuda"), default="cpu")
     p.add_argument("--data", type=Path, default=None,
                    help="content shapes folder (default: what `prepare` writes)")

@@ -26,6 +26,7 @@ from __future__ import annotations
 
 import logging
 import time
+from collections import Counter
 from collections.abc import Callable
 from dataclasses import asdict, dataclass
 from functools import partial
@@ -305,15 +306,28 @@ def run_evaluation(category: Category, shapes: list[EvalShape], styles: list[Sty
                     (metrics.match_counts(patches.iou), metrics.match_counts(patches.fscore)))
             bar.update()
         for method, pairs in counts.items():
-            div_iou = metrics.diversity(np.stack([p[0] for p in pairs]))
+            iou_counts = np.stack([p[0] for p in pairs])
+            div_iou = metrics.diversity(iou_counts)
             div_f = metrics.diversity(np.stack([p[1] for p in pairs]))
-            for row, a, b in zip(mine[method], div_iou, div_f, strict=True):
+            nearest = metrics.diversity_nearest(iou_counts)
+            for row, a, b, k in zip(mine[method], div_iou, div_f, nearest, strict=True):
                 row["div_iou"], row["div_fscore"] = float(a), float(b)
+                row["div_iou_nearest"] = styles[k].name
     bar.close()
     present = [m for m in METHODS if m in {r["method"] for r in rows}]
     present += sorted({r["method"] for r in rows} - set(present))
     return {"methods": {m: _summary([r for r in rows if r["method"] == m]) for m in present},
+            "confusions": {m: confusions([r for r in rows if r["method"] == m])
+                           for m in present},
             "outputs": rows}
+
+
+def confusions(rows: list[dict]) -> list[list]:
+    """[style, the style it looks most like, outputs] for every pair with outputs that look
+    most like another style (Div-IoU's bias-removed counts), most frequent first."""
+    pairs = Counter((r["style"], r["div_iou_nearest"]) for r in rows
+                    if r["div_iou_nearest"] != r["style"])
+    return [[own, like, n] for (own, like), n in pairs.most_common()]
 
 
 def evaluate(category: str, checkpoint: Path | None = None, ablation: Path | None = None,
@@ -378,6 +392,10 @@ def format_table(result: dict) -> str:
         lines.append(" ".join([f"{metric:<{width}}", *cells]))
     lines.append(f"{result['test_shapes']} test shapes x {len(result['styles'])} styles, "
                  f"{result['seconds']:.0f} s")
+    for method, pairs in result.get("confusions", {}).items():
+        if pairs and method != "nearest":  # nearest: one geometry for every style
+            lines.append(f"{method}: looks most like another style (Div-IoU): " + ", ".join(
+                f"{own} -> {like} x{n}" for own, like, n in pairs))
     exemplars = result.get("exemplars")
     if exemplars:
         lines.append("on the exemplars' own coarse shapes (self-reconstruction):")

@@ -44,6 +44,13 @@ def discriminator_loss(
     return masked_square(glob, target, mask) + masked_square(own, target, mask)
 
 
+def style_branch_loss(
+    d: torch.Tensor, style: torch.Tensor, mask: torch.Tensor, target: float
+) -> torch.Tensor:
+    """The style branch of each sample's ``style`` alone, pulled to ``target`` under ``mask``."""
+    return masked_square(branches(d, style)[1], target, mask)
+
+
 def generator_gan_loss(
     d_fake: torch.Tensor, style: torch.Tensor, mask: torch.Tensor, alpha: float
 ) -> torch.Tensor:

@@ -494,6 +494,20 @@ def match_counts(best: np.ndarray, threshold: float = LP_THRESHOLD) -> np.ndarra
     return np.count_nonzero(best > threshold, axis=0).astype(np.int64)
 
 
+def _centred(counts: np.ndarray) -> np.ndarray:
+    """Match counts less their mean over the outputs (the style bias removed)."""
+    counts = np.asarray(counts, np.float64)
+    if counts.ndim != 2 or counts.shape[0] != counts.shape[1]:
+        raise GridError(f"diversity: expected a square (S, S) array, got {counts.shape}")
+    return counts - counts.mean(axis=0, keepdims=True)
+
+
+def diversity_nearest(counts: np.ndarray) -> np.ndarray:
+    """The style each output of one content shape looks most like, after ``diversity``'s
+    bias removal: (S, S) counts -> (S,) int (the first of a tie)."""
+    return np.argmax(_centred(counts), axis=1)
+
+
 def diversity(counts: np.ndarray) -> np.ndarray:
     """Div of the outputs of one content shape, one per style.
 
@@ -501,10 +515,7 @@ def diversity(counts: np.ndarray) -> np.ndarray:
     returns : (S,) bool, whether t's own count, less the mean over the outputs, is strictly
     above every other style's
     """
-    counts = np.asarray(counts, np.float64)
-    if counts.ndim != 2 or counts.shape[0] != counts.shape[1]:
-        raise GridError(f"diversity: expected a square (S, S) array, got {counts.shape}")
-    centred = counts - counts.mean(axis=0, keepdims=True)
+    centred = _centred(counts)
     own = np.diag(centred)
     others = np.where(np.eye(len(counts), dtype=bool), -np.inf, centred)
     return own > others.max(axis=1)

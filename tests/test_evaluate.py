@@ -103,17 +103,25 @@ def test_swapped_styles_lose_diversity_and_texture(result):
     assert swapped["gt_iou"] < 1.0 and swapped["texture_distance"] > 0.5
     rows = [r for r in result["outputs"] if r["method"] == "ablation"]
     assert {(r["content"], r["style"]) for r in rows} == {(0, "a"), (0, "b"), (1, "a"), (1, "b")}
+    assert all(r["div_iou_nearest"] != r["style"] for r in rows)  # each looks like the other
+    model = [r for r in result["outputs"] if r["method"] == "model"]
+    assert all(r["div_iou_nearest"] == r["style"] for r in model)
+    assert result["confusions"]["ablation"] in ([["a", "b", 2], ["b", "a", 2]],
+                                                [["b", "a", 2], ["a", "b", 2]])
+    assert result["confusions"]["model"] == result["confusions"]["ground_truth"] == []
 
 
 def test_format_table_shows_each_metric_for_each_method(result):
     table = E.format_table({**result, "test_shapes": 2, "styles": ["a", "b"], "seconds": 3.0})
     lines = table.splitlines()
     assert lines[0].split() == ["metric", "model", "ablation", "nearest", "ground_truth"]
-    assert [ln.split()[0] for ln in lines[1:-1]] == list(E.METRICS)
+    assert [ln.split()[0] for ln in lines[1:-2]] == list(E.METRICS)
     recall = lines[1 + E.METRICS.index("detail_recall")].split()
     assert recall[1:] == ["1.000", f"{result['methods']['ablation']['detail_recall']:.3f}",
                           "0.000", "1.000"]
-    assert "2 test shapes x 2 styles" in lines[-1]
+    assert "2 test shapes x 2 styles" in lines[-2]
+    assert lines[-1].startswith("ablation: looks most like another style (Div-IoU): ")
+    assert "a -> b x2" in lines[-1] and "b -> a x2" in lines[-1]
 
 
 def test_exemplar_scores_are_the_paired_figures_on_the_styles_own_shapes():

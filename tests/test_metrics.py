@@ -253,6 +253,14 @@ def test_diversity_subtracts_the_mean_over_outputs():
         M.diversity(np.ones((2, 3)))
 
 
+def test_diversity_nearest_names_the_style_an_output_looks_most_like():
+    counts = np.array([[9, 2, 2], [9, 6, 2], [9, 2, 6]])
+    assert M.diversity_nearest(counts).tolist() == [0, 1, 2]
+    assert M.diversity_nearest(np.array([[1, 5], [5, 1]])).tolist() == [1, 0]  # swapped
+    with pytest.raises(GridError):
+        M.diversity_nearest(np.ones((2, 3)))
+
+
 # ----- paired with ground truth ---------------------------------------------------------------
 
 

@@ -546,6 +546,82 @@ def test_init_fine_tunes_a_run_under_a_preset_with_the_same_weight_shapes(data, 
                        data / "styles", steps=8, resume=True, init=src))
 
 
+def test_init_from_a_model_file_brings_its_generators_with_new_discriminators(
+        data, tmp_path, one_thread, caplog):
+    import shutil
+    from dataclasses import replace
+
+    from shaddr_core.train.checkpoint import NEW_TRAINING
+    from shaddr_core.train.trainer import TrainJob, train
+
+    preset = replace(PRESETS["smoke"], geometry_steps=4, texture_steps=2)
+    src = tmp_path / "src"
+    train(TrainJob(get_category("building"), preset, "all", src, data / "content",
+                   data / "styles"))
+    trained = load_checkpoint(src / "checkpoint.pt")
+
+    # a shipped folder: the geometry phase's full state, the texture generator only in model.pt
+    shipped = tmp_path / "shipped"
+    shipped.mkdir()
+    shutil.copy(src / "model.pt", shipped / "model.pt")
+    geometry_only = dict(trained, phases={"geometry": trained["phases"]["geometry"]})
+    atomic_save(geometry_only, shipped / "checkpoint.pt")
+    run = tmp_path / "run"
+    with caplog.at_level("INFO", logger="shaddr_core.train.trainer"):
+        train(TrainJob(get_category("building"), preset, "geometry", run, data / "content",
+                       data / "styles", steps=6, init=shipped))
+    assert f"texture phase: its generator from {shipped / 'model.pt'}" in caplog.text
+    after = load_checkpoint(run / "checkpoint.pt")
+    assert after["phases"]["geometry"]["step"] == 6
+    texture = after["phases"]["texture"]
+    assert texture["step"] == 2 and texture["training"] == NEW_TRAINING
+    assert _all_tensors_equal(texture["models"], trained["phases"]["texture"]["models"])
+    assert load_model(run / "model.pt").texture is not None  # scored with colours at once
+    caplog.clear()
+    with caplog.at_level("WARNING"):
+        train(TrainJob(get_category("building"), preset, "texture", run, data / "content",
+                       data / "styles", steps=4, resume=True))
+    assert "texture phase: a new generator optimizer" in caplog.text
+    assert "texture phase: new discriminators" in caplog.text
+    resumed = load_checkpoint(run / "checkpoint.pt")["phases"]["texture"]
+    assert resumed["step"] == 4 and resumed["training"]["discriminators"] is not None
+
+    # a folder with the model file alone (the shipped ablation): both generators
+    bare = tmp_path / "bare"
+    bare.mkdir()
+    shutil.copy(src / "model.pt", bare / "model.pt")
+    train(TrainJob(get_category("building"), preset, "geometry", tmp_path / "from-bare",
+                   data / "content", data / "styles", steps=5, init=bare))
+    started = load_checkpoint(tmp_path / "from-bare" / "checkpoint.pt")
+    assert started["phases"]["geometry"]["step"] == 5
+    assert started["phases"]["geometry"]["training"]["discriminators"] is not None
+    assert _all_tensors_equal(started["phases"]["texture"]["models"],
+                              trained["phases"]["texture"]["models"])
+
+    (tmp_path / "broken.pt").write_bytes((src / "model.pt").read_bytes()[:2000])
+    with pytest.raises(CheckpointError, match="broken.pt.*truncated or corrupt"):
+        train(TrainJob(get_category("building"), preset, "geometry", tmp_path / "x",
+                       data / "content", data / "styles", steps=5, init=tmp_path / "broken.pt"))
+
+
+def _recording_sampler(alternatives: bool = False) -> tuple[CropSampler, list[tuple[int, bool]]]:
+    """A sampler of the two test styles that records each style crop's (index, extras); with
+    ``alternatives``, each style has the other's shape as an extra exemplar."""
+    styles = [prepare_style(_style(p)) for p in range(2)]
+    calls: list[tuple[int, bool]] = []
+
+    class Recording(CropSampler):
+        def style(self, index, extras=True):
+            calls.append((index, extras))
+            return super().style(index, extras)
+
+    sampler = Recording(styles, [s.coarse for s in styles], halo=3, crop=5, margin=2,
+                        mask_dilation=1, rng=np.random.default_rng(0),
+                        device=torch.device("cpu"),
+                        alternatives=[[styles[1]], [styles[0]]] if alternatives else None)
+    return sampler, calls
+
+
 @pytest.mark.parametrize("adversarial", [False, True])
 @pytest.mark.parametrize("phase_name", ["geometry", "texture"])
 def test_extra_adversarial_decides_whether_the_discriminators_see_the_extras(
@@ -556,17 +632,7 @@ def test_extra_adversarial_decides_whether_the_discriminators_see_the_extras(
     from shaddr_core.train.geometry import GeometryPhase
     from shaddr_core.train.texture import TexturePhase
 
-    styles = [prepare_style(_style(p)) for p in range(2)]
-    calls = []
-
-    class Recording(CropSampler):
-        def style(self, index, extras=True):
-            calls.append(extras)
-            return super().style(index, extras)
-
-    sampler = Recording(styles, [s.coarse for s in styles], halo=3, crop=5, margin=2,
-                        mask_dilation=1, rng=np.random.default_rng(0),
-                        device=torch.device("cpu"), alternatives=[[styles[1]], [styles[0]]])
+    sampler, calls = _recording_sampler(alternatives=True)
     preset = replace(PRESETS["smoke"], extra_adversarial=adversarial, warmup_steps=0)
     d, category = Dist(0, 1, torch.device("cpu")), get_category("building")
     geometry = GeometryPhase(preset, category, 2, d)
@@ -575,7 +641,8 @@ def test_extra_adversarial_decides_whether_the_discriminators_see_the_extras(
     sampler.halo = phase.halo
     n = preset.recon_steps_at(0)
     phase.step(0, sampler)
-    assert calls == [adversarial] + [True] * n  # the real patch, then the reconstruction pairs
+    # the real patch, then the reconstruction pairs
+    assert [extras for _, extras in calls] == [adversarial] + [True] * n
 
 
 @pytest.mark.parametrize("half_recon", [False, True])
@@ -606,3 +673,52 @@ def test_extra_half_recon_decides_whether_the_extras_train_the_half_output(half_
     assert moved == half_recon and math.isnan(half) != half_recon  # NaN when not used
     moved, half = changed(bundled)
     assert moved and not math.isnan(half)  # the bundled exemplar always trains the K/2 output
+
+
+def test_random_style_other_than_never_draws_that_style():
+    styles = [prepare_style(_style(p)) for p in range(2)] * 2  # 4 styles
+    sampler = CropSampler(styles, [s.coarse for s in styles], halo=3, crop=5, margin=2,
+                          mask_dilation=1, rng=np.random.default_rng(0),
+                          device=torch.device("cpu"))
+    drawn = {sampler.random_style(other_than=2) for _ in range(200)}
+    assert drawn == {0, 1, 3}
+
+
+def _style_branch_gap(weight: float, steps: int) -> tuple[list[int], int, float]:
+    """Draw one iteration's crops under ``style_negatives`` = weight, then train only the
+    discriminator on style 0 (real) with style 1's crops as negatives (when weight > 0) and
+    return the style indices drawn, the reconstruction steps and how much higher style 0's
+    branch scores its own crop than style 1's."""
+    from dataclasses import replace
+
+    from shaddr_core.losses import branches
+    from shaddr_core.train.ddp import Dist
+    from shaddr_core.train.geometry import GeometryPhase
+
+    sampler, calls = _recording_sampler()
+    preset = replace(PRESETS["smoke"], style_negatives=weight, warmup_steps=0)
+    torch.manual_seed(0)
+    phase = GeometryPhase(preset, get_category("building"), 2, Dist(0, 1, torch.device("cpu")))
+    sampler.halo = phase.halo
+    phase.step(0, sampler)
+    drawn = [index for index, _ in calls]
+    own, other = sampler.style(0, extras=False), sampler.style(1, extras=False)
+    for _ in range(steps):
+        phase._d_step(own, sampler.content(), other if weight else None)
+
+    def score(crop) -> float:
+        with torch.no_grad():
+            d_fine, _ = phase.dis(crop.target_fine, crop.target_half)
+        mask = crop.mask_fine.to(d_fine.dtype)
+        return float((branches(d_fine.float(), own.style)[1] * mask).sum() / mask.sum())
+
+    return drawn, preset.recon_steps_at(0), score(own) - score(other)
+
+
+def test_style_negatives_teach_a_style_branch_to_reject_the_other_styles(one_thread):
+    drawn, n, gap_without = _style_branch_gap(0.0, 120)
+    assert len(drawn) == 1 + n  # the real crop, then the reconstruction pairs
+    drawn, n, gap_with = _style_branch_gap(1.0, 120)
+    assert len(drawn) == 2 + n and drawn[1] != drawn[0]  # then another style's crop
+    print("GAP", gap_without, gap_with)
+    assert gap_with > gap_without + 0.15, (gap_without, gap_with)

@@ -10,6 +10,9 @@ Training checkpoint (``checkpoint.pt``): ``format``, ``version``, ``category`` (
 with ``step``, ``models`` (state dicts), ``training`` (discriminators and optimizers) and
 ``rng`` (one numpy generator state per DDP rank), plus ``torch_rng``.
 
+A model file can also start a run (``checkpoint_from_model``): its generators with new
+discriminators and optimizers.
+
 Model file (``model.pt``): ``format``, ``version``, ``category``, ``preset`` (only the generator
 configs are needed), ``style_names``, ``steps`` and ``models`` with ``geometry_generator``,
 ``geometry_codes`` and, once trained, ``texture_generator``, ``texture_codes``.
@@ -98,9 +101,44 @@ def _table(models: dict, key: str) -> torch.Tensor:
     return entry["table"]
 
 
-def load_checkpoint(path: Path) -> dict:
-    """A training checkpoint, its format and version checked."""
-    return _load(path, CHECKPOINT_FORMAT)
+def load_checkpoint(path: Path, from_model: bool = False) -> dict:
+    """A training checkpoint, its format and version checked; with ``from_model`` a model
+    file is accepted too, as ``checkpoint_from_model`` makes it one."""
+    if not from_model:
+        return _load(path, CHECKPOINT_FORMAT)
+    obj = _load(path, CHECKPOINT_FORMAT, MODEL_FORMAT)
+    if obj["format"] == CHECKPOINT_FORMAT:
+        return obj
+    try:
+        return checkpoint_from_model(obj)
+    except (KeyError, TypeError) as exc:
+        raise CheckpointError(path, f"incomplete model: {_problem(exc)}") from None
+
+
+NEW_TRAINING = {"discriminators": None, "opt_g": None, "opt_d": None}
+"""The training state of a phase rebuilt from a model file: new discriminators, optimizers."""
+
+
+def checkpoint_from_model(obj: dict) -> dict:
+    """A training checkpoint from a model file's content: each trained phase's generator,
+    codes and step, with new discriminators, optimizers and random streams (``NEW_TRAINING``),
+    so that a shipped model can be fine-tuned."""
+    steps, models = obj["steps"], obj["models"]
+    phases = {}
+    for phase in ("geometry", "texture"):
+        if f"{phase}_generator" in models:
+            phases[phase] = {
+                "step": int(steps[phase]),
+                "geometry_step": int(steps["geometry"]),
+                "models": {k: models[k] for k in (f"{phase}_generator", f"{phase}_codes")},
+                "training": dict(NEW_TRAINING),
+                "rng": None,
+                "torch_rng": None,
+            }
+    ckpt = new_checkpoint(Category(**obj["category"]), TrainPreset.from_dict(obj["preset"]),
+                          obj["style_names"], 1)
+    ckpt["phases"] = phases
+    return ckpt
 
 
 def new_checkpoint(category: Category, preset: TrainPreset, style_names: list[str],

@@ -304,8 +304,12 @@ class CropSampler:
         lo, hi = self._box(coarse, self._content_surface[index])
         return self._crop(*self._coarse(coarse, lo, hi))
 
-    def random_style(self) -> int:
-        return int(self.rng.integers(len(self.styles)))
+    def random_style(self, other_than: int | None = None) -> int:
+        """A random style index; with ``other_than``, any style but that one."""
+        if other_than is None:
+            return int(self.rng.integers(len(self.styles)))
+        index = int(self.rng.integers(len(self.styles) - 1))
+        return index + (index >= other_than)
 
     def style(self, index: int, extras: bool = True) -> Crop:
         """A crop of style ``index``: its coarse input, targets, colours and masks (in a

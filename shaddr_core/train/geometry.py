@@ -3,7 +3,8 @@
 (The single-resolution ablation, ``TrainPreset.multiresolution`` False, drops every K/2 term.)
 
 One iteration: a discriminator step (a style crop as real, a content crop detailized in that
-style as fake), a generator step (masked LSGAN: K + gamma * K/2, each global + alpha * style),
+style as fake; with ``style_negatives``, also another style's crop as fake for the first
+style's branch), a generator step (masked LSGAN: K + gamma * K/2, each global + alpha * style),
 then reconstruction steps (a style's own coarse crop and code must give back its smoothed
 fine and half targets, weight beta). Warm-up iterations do reconstruction only.
 """
@@ -16,7 +17,12 @@ import torch
 from torch import nn
 
 from shaddr_core.categories import Category
-from shaddr_core.losses import discriminator_loss, generator_gan_loss, reconstruction_loss
+from shaddr_core.losses import (
+    discriminator_loss,
+    generator_gan_loss,
+    reconstruction_loss,
+    style_branch_loss,
+)
 from shaddr_core.nets import GeometryGenerator, geometry_discriminator
 from shaddr_core.train import ddp
 from shaddr_core.train.data import Crop, CropSampler
@@ -58,7 +64,7 @@ class GeometryPhase(Phase):
         with self.autocast():
             return model(crop.coarse, style)
 
-    def _d_step(self, real: Crop, fake_in: Crop) -> float:
+    def _d_step(self, real: Crop, fake_in: Crop, other: Crop | None = None) -> float:
         with torch.no_grad():
             fake = self._fake(self.model, fake_in, real.style)
         self.opt_d.zero_grad(set_to_none=True)
@@ -66,6 +72,9 @@ class GeometryPhase(Phase):
             with self.autocast():
                 rf, rh = self.dis_ddp(real.target_fine, self._half(real.target_half))
             loss_real = self._d_terms(rf, rh, real, real.style, real=True)
+            if other is not None:
+                loss_real = loss_real + self.preset.style_negatives * \
+                    self._negative_terms(other, real.style)
             loss_real.backward()
         with self.autocast():
             ff, fh = self.dis_ddp(fake["fine"], fake.get("half"))
@@ -84,6 +93,15 @@ class GeometryPhase(Phase):
         loss = discriminator_loss(d_fine.float(), style, crop.mask_fine, real)
         if d_half is not None:
             loss = loss + discriminator_loss(d_half.float(), style, crop.mask_half, real)
+        return loss
+
+    def _negative_terms(self, other: Crop, style: torch.Tensor) -> torch.Tensor:
+        """Another style's real crop, pulled to 0 on the branch of ``style`` (both resolutions)."""
+        with self.autocast():
+            of, oh = self.dis_ddp(other.target_fine, self._half(other.target_half))
+        loss = style_branch_loss(of.float(), style, other.mask_fine, 0.0)
+        if oh is not None:
+            loss = loss + style_branch_loss(oh.float(), style, other.mask_half, 0.0)
         return loss
 
     def _g_step(self, real: Crop, fake_in: Crop) -> float:
@@ -116,7 +134,11 @@ class GeometryPhase(Phase):
         if step >= self.preset.warmup_steps:
             real = sampler.style(sampler.random_style(), extras=self.preset.extra_adversarial)
             fake_in = sampler.content()
-            losses["d"] = self._d_step(real, fake_in)
+            other = None
+            if self.preset.style_negatives > 0:
+                other = sampler.style(sampler.random_style(other_than=int(real.style)),
+                                      extras=self.preset.extra_adversarial)
+            losses["d"] = self._d_step(real, fake_in, other)
             losses["g"] = self._g_step(real, fake_in)
         n = self.preset.recon_steps_at(step)
         recon = [self._recon_step(sampler.style(sampler.random_style())) for _ in range(n)]

@@ -99,11 +99,16 @@ class Phase:
                 "opt_d": self.opt_d.state_dict()}
 
     def load(self, models: dict, training: dict) -> None:
-        """Everything from a checkpoint; discriminators stored as None (a preset upgrade,
-        ``trainer.upgrade_preset``) keep their new weights and optimizer."""
+        """Everything from a checkpoint; what is stored as None (discriminators after a preset
+        upgrade, ``trainer.upgrade_preset``; everything but the generator from a model file,
+        ``checkpoint.checkpoint_from_model``) keeps its new weights and optimizer."""
         self.generator.load_state_dict(models[f"{self.name}_generator"])
         self.codes.load_state_dict(models[f"{self.name}_codes"])
-        self.opt_g.load_state_dict(training["opt_g"])
+        if training["opt_g"] is not None:
+            self.opt_g.load_state_dict(training["opt_g"])
+        else:
+            log.warning("%s phase: a new generator optimizer (started from a model file)",
+                        self.name)
         if training["discriminators"] is not None:
             self.dis.load_state_dict(training["discriminators"])
             self.opt_d.load_state_dict(training["opt_d"])

@@ -46,6 +46,10 @@ class TrainPreset:
     """False: reconstruction crops from the extra exemplars train the K output alone; the K/2
     output reconstructs the bundled exemplar only (a test of whether the extras merge the
     styles through the K/2 path; they do not: checkpoints/README.md, session 11)."""
+    style_negatives: float = 0.0
+    """Weight of a third geometry discriminator term: a real crop of another style, which the
+    style branch of the iteration's style must call fake, so that each branch tells its style
+    from the others and not only real from generated. 0 = the paper's discriminator."""
     geometry_steps: int = 40_000
     """Iterations of the geometry phase (one = a D step, a G step, reconstruction steps)."""
     texture_steps: int = 40_000
@@ -215,6 +219,14 @@ CPU_MULTI_RECON_FINE = replace(
     extra_half_recon=False,
 )
 
+CPU_MULTI_RECON_NEG = replace(
+    CPU_MULTI_RECON,
+    # ``cpu-multi-recon`` with each style branch also shown the other styles' real crops as
+    # fake (``style_negatives``): a trial against styles that drift together.
+    name="cpu-multi-recon-neg",
+    style_negatives=1.0,
+)
+
 CPU_MULTI_RECON_SINGLE = replace(
     CPU_MULTI_RECON,
     # The single-resolution ablation of ``cpu-multi-recon``.
@@ -252,7 +264,7 @@ SMOKE = TrainPreset(
 PRESETS: dict[str, TrainPreset] = {
     p.name: p for p in (PAPER, CPU, CPU_SINGLE, CPU_WIDE, CPU_WIDE_SINGLE, CPU_MULTI,
                         CPU_MULTI_SINGLE, CPU_MULTI_RECON, CPU_MULTI_RECON_FINE,
-                        CPU_MULTI_RECON_SINGLE, SMOKE)}
+                        CPU_MULTI_RECON_NEG, CPU_MULTI_RECON_SINGLE, SMOKE)}
 
 
 def get_preset(name: str, **overrides) -> TrainPreset:

@@ -143,12 +143,14 @@ class _Run:
         rng = np.random.default_rng(seq)
         if state:
             phase.load(state["models"], state["training"])
-            if len(state["rng"]) == d.world:
-                rng.bit_generator.state = state["rng"][d.rank]
-            else:
+            saved = state["rng"]  # None: started from a model file, so new random streams
+            if saved is not None and len(saved) == d.world:
+                rng.bit_generator.state = saved[d.rank]
+            elif saved is not None:
                 log.warning("resumed on %d processes, trained on %d: new random streams",
-                            d.world, len(state["rng"]))
-            torch.set_rng_state(state["torch_rng"])
+                            d.world, len(saved))
+            if state["torch_rng"] is not None:
+                torch.set_rng_state(state["torch_rng"])
         mine = [contents[i] for i in share(len(contents), d.rank, d.world)]
         self.sampler = CropSampler(
             styles, mine, phase.halo, self.preset.crop, self.preset.crop_margin,
@@ -266,11 +268,27 @@ def _check_run(ckpt: dict, path: Path, job: TrainJob, style_names: list[str]) ->
 
 def _init_checkpoint(job: TrainJob, style_names: list[str], main: bool) -> dict:
     """``job.init``'s checkpoint under ``job.preset`` (a new run); the main process copies its
-    loss logs into the new run folder so that the plots show the whole history."""
+    loss logs into the new run folder so that the plots show the whole history.
+
+    ``job.init`` is a run folder, a checkpoint or a model file. A folder's ``model.pt``
+    supplies the phases its ``checkpoint.pt`` lacks (or all of them, when it has none), as
+    generators with new discriminators and optimizers: the shipped ``checkpoints/building``
+    keeps the geometry phase's full state and the texture generator only in its model file."""
     src = Path(job.init)
     path = src / CHECKPOINT_NAME if src.is_dir() else src
-    ckpt = load_checkpoint(path)
+    if src.is_dir() and not path.exists():
+        path = src / MODEL_NAME  # a shipped folder with no training state
+    ckpt = load_checkpoint(path, from_model=True)
     _check_run(ckpt, path, job, style_names)
+    model = src / MODEL_NAME
+    if src.is_dir() and path != model and model.exists():
+        shipped = load_checkpoint(model, from_model=True)
+        _check_run(shipped, model, job, style_names)
+        for phase, state in shipped["phases"].items():
+            if phase not in ckpt["phases"]:
+                log.info("%s phase: its generator from %s (new discriminators and optimizers)",
+                         phase, model)
+                ckpt["phases"][phase] = state
     preset = job.preset
     builders = {"geometry": lambda: GeometryGenerator(preset.geometry, preset.multiresolution),
                 "texture": lambda: TextureGenerator(preset.texture)}
