@@ -720,5 +720,4 @@ def test_style_negatives_teach_a_style_branch_to_reject_the_other_styles(one_thr
     assert len(drawn) == 1 + n  # the real crop, then the reconstruction pairs
     drawn, n, gap_with = _style_branch_gap(1.0, 120)
     assert len(drawn) == 2 + n and drawn[1] != drawn[0]  # then another style's crop
-    print("GAP", gap_without, gap_with)
     assert gap_with > gap_without + 0.15, (gap_without, gap_with)

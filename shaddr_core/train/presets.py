@@ -49,7 +49,8 @@ class TrainPreset:
     style_negatives: float = 0.0
     """Weight of a third geometry discriminator term: a real crop of another style, which the
     style branch of the iteration's style must call fake, so that each branch tells its style
-    from the others and not only real from generated. 0 = the paper's discriminator."""
+    from the others and not only real from generated. 0 = the paper's discriminator. (Tried in
+    session 12: no gain in Div-IoU, alone or with alpha 2; checkpoints/README.md.)"""
     geometry_steps: int = 40_000
     """Iterations of the geometry phase (one = a D step, a G step, reconstruction steps)."""
     texture_steps: int = 40_000
@@ -222,7 +223,8 @@ CPU_MULTI_RECON_FINE = replace(
 CPU_MULTI_RECON_NEG = replace(
     CPU_MULTI_RECON,
     # ``cpu-multi-recon`` with each style branch also shown the other styles' real crops as
-    # fake (``style_negatives``): a trial against styles that drift together.
+    # fake (``style_negatives``): a trial against styles that drift together, which did not
+    # help (checkpoints/README.md, session 12).
     name="cpu-multi-recon-neg",
     style_negatives=1.0,
 )
