@@ -721,3 +721,48 @@ def test_style_negatives_teach_a_style_branch_to_reject_the_other_styles(one_thr
     drawn, n, gap_with = _style_branch_gap(1.0, 120)
     assert len(drawn) == 2 + n and drawn[1] != drawn[0]  # then another style's crop
     assert gap_with > gap_without + 0.15, (gap_without, gap_with)
+
+
+def test_a_preset_can_replace_the_categorys_geometry_weights(one_thread):
+    from dataclasses import replace
+
+    from shaddr_core.train.ddp import Dist
+    from shaddr_core.train.geometry import GeometryPhase
+
+    category = get_category("building")
+    styles = [prepare_style(_style(p)) for p in range(2)]
+    sampler = CropSampler(styles, [s.coarse for s in styles], halo=3, crop=5, margin=2,
+                          mask_dilation=1, rng=np.random.default_rng(0),
+                          device=torch.device("cpu"))
+
+    def weighted_losses(alpha: float | None, beta: float | None) -> tuple[float, float]:
+        """The generator and reconstruction losses that one G step and one reconstruction
+        step hand to the optimizer, from the same weights and crops."""
+        preset = replace(PRESETS["smoke"], geometry_alpha=alpha, geometry_beta=beta)
+        torch.manual_seed(0)
+        phase = GeometryPhase(preset, category, 2, Dist(0, 1, torch.device("cpu")))
+        seen = []
+        phase.update = lambda optimizer, loss: seen.append(float(loss.detach()))
+        phase._g_step(real, fake_in)
+        phase._recon_step(real)
+        return seen[0], seen[1]
+
+    sampler.halo = GeometryPhase(PRESETS["smoke"], category, 2,
+                                 Dist(0, 1, torch.device("cpu"))).halo
+    real, fake_in = sampler.style(1), sampler.content()
+    assert weighted_losses(None, None) == weighted_losses(category.alpha_geometry, category.beta)
+    g0, r10 = weighted_losses(0.0, 10.0)
+    g1, r20 = weighted_losses(1.0, 20.0)
+    g2, _ = weighted_losses(2.0, 10.0)
+    assert g1 != g0 and g2 - g0 == pytest.approx(2 * (g1 - g0), rel=1e-4)  # global + alpha style
+    assert r20 == pytest.approx(2 * r10, rel=1e-5)
+
+    ab = PRESETS["cpu-multi-recon-ab"]
+    assert (ab.geometry_alpha, ab.geometry_beta) == (2.0, 20.0)
+    assert replace(ab, name="cpu-multi-recon", geometry_alpha=None,
+                   geometry_beta=None) == PRESETS["cpu-multi-recon"]
+    assert replace(PRESETS["cpu-multi-recon-ab-single"], name=ab.name,
+                   multiresolution=True) == ab
+    old = {k: v for k, v in PRESETS["cpu-multi-recon"].to_dict().items()
+           if k not in ("geometry_alpha", "geometry_beta")}  # checkpoints from before the fields
+    assert TrainPreset.from_dict(old) == PRESETS["cpu-multi-recon"]

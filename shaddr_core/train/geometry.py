@@ -6,7 +6,8 @@ One iteration: a discriminator step (a style crop as real, a content crop detail
 style as fake; with ``style_negatives``, also another style's crop as fake for the first
 style's branch), a generator step (masked LSGAN: K + gamma * K/2, each global + alpha * style),
 then reconstruction steps (a style's own coarse crop and code must give back its smoothed
-fine and half targets, weight beta). Warm-up iterations do reconstruction only.
+fine and half targets, weight beta). Warm-up iterations do reconstruction only. alpha and
+beta are the category's unless the preset replaces them (``geometry_alpha``, ``geometry_beta``).
 """
 
 from __future__ import annotations
@@ -53,6 +54,9 @@ class GeometryPhase(Phase):
                  d: ddp.Dist) -> None:
         super().__init__(preset, d)
         self.category = category
+        self.alpha = category.alpha_geometry if preset.geometry_alpha is None \
+            else preset.geometry_alpha
+        self.beta = category.beta if preset.geometry_beta is None else preset.geometry_beta
         self.build(GeometryGenerator(preset.geometry, preset.multiresolution), n_styles,
                    self.prepare(GeometryDiscriminators(preset, n_styles)))
 
@@ -108,11 +112,10 @@ class GeometryPhase(Phase):
         fake = self._fake(self.model_ddp, fake_in, real.style)
         with frozen(self.dis), self.autocast():
             df, dh = self.dis(fake["fine"], fake.get("half"))  # plain module: no DDP sync
-        alpha = self.category.alpha_geometry
-        loss = generator_gan_loss(df.float(), real.style, fake_in.mask_fine, alpha)
+        loss = generator_gan_loss(df.float(), real.style, fake_in.mask_fine, self.alpha)
         if dh is not None:
             loss = loss + self.category.gamma * generator_gan_loss(
-                dh.float(), real.style, fake_in.mask_half, alpha)
+                dh.float(), real.style, fake_in.mask_half, self.alpha)
         self.update(self.opt_g, loss)
         return float(loss.detach())
 
@@ -122,10 +125,10 @@ class GeometryPhase(Phase):
         out = self._fake(self.model_ddp, crop, crop.style)
         fine = reconstruction_loss(out["fine"].float(), crop.target_fine)
         if "half" not in out or (crop.exemplar and not self.preset.extra_half_recon):
-            self.update(self.opt_g, self.category.beta * fine)
+            self.update(self.opt_g, self.beta * fine)
             return float(fine.detach()), float("nan")
         half = reconstruction_loss(out["half"].float(), crop.target_half)
-        self.update(self.opt_g, self.category.beta * (fine + half))
+        self.update(self.opt_g, self.beta * (fine + half))
         return float(fine.detach()), float(half.detach())
 
     def step(self, step: int, sampler: CropSampler) -> dict[str, float]:

@@ -1,7 +1,8 @@
 """Named training presets: network sizes, crops, schedule and precision, as dataclasses.
 
 A preset travels inside every checkpoint (``TrainPreset.to_dict``), so a model is always
-rebuilt from what trained it. Loss weights are per category (``categories.Category``).
+rebuilt from what trained it. Loss weights are per category (``categories.Category``); a
+preset may replace the geometry phase's two (``geometry_alpha``, ``geometry_beta``).
 """
 
 from __future__ import annotations
@@ -51,6 +52,12 @@ class TrainPreset:
     style branch of the iteration's style must call fake, so that each branch tells its style
     from the others and not only real from generated. 0 = the paper's discriminator. (Tried in
     session 12: no gain in Div-IoU, alone or with alpha 2; checkpoints/README.md.)"""
+    geometry_alpha: float | None = None
+    """Weight of the style branch in the geometry generator loss; None = the category's
+    ``alpha_geometry``."""
+    geometry_beta: float | None = None
+    """Weight of the geometry reconstruction terms; None = the category's ``beta`` (the texture
+    phase always uses the category's)."""
     geometry_steps: int = 40_000
     """Iterations of the geometry phase (one = a D step, a G step, reconstruction steps)."""
     texture_steps: int = 40_000
@@ -236,6 +243,23 @@ CPU_MULTI_RECON_SINGLE = replace(
     multiresolution=False,
 )
 
+CPU_MULTI_RECON_AB = replace(
+    CPU_MULTI_RECON,
+    # ``cpu-multi-recon`` with the geometry style branch weighted 2 (building: 0.5) and the
+    # geometry reconstruction 20 (10): the shipped building model's last 3000 iterations,
+    # which keep each style apart (checkpoints/README.md, sessions 12 and 13).
+    name="cpu-multi-recon-ab",
+    geometry_alpha=2.0,
+    geometry_beta=20.0,
+)
+
+CPU_MULTI_RECON_AB_SINGLE = replace(
+    CPU_MULTI_RECON_AB,
+    # The single-resolution ablation of ``cpu-multi-recon-ab``.
+    name="cpu-multi-recon-ab-single",
+    multiresolution=False,
+)
+
 _SMOKE_GENERATOR = GeneratorConfig(
     backbone_channels=(8,), dilations=(1,), head_channels=((8, 8), (8, 8), (4, 4))
 )
@@ -266,7 +290,8 @@ SMOKE = TrainPreset(
 PRESETS: dict[str, TrainPreset] = {
     p.name: p for p in (PAPER, CPU, CPU_SINGLE, CPU_WIDE, CPU_WIDE_SINGLE, CPU_MULTI,
                         CPU_MULTI_SINGLE, CPU_MULTI_RECON, CPU_MULTI_RECON_FINE,
-                        CPU_MULTI_RECON_NEG, CPU_MULTI_RECON_SINGLE, SMOKE)}
+                        CPU_MULTI_RECON_NEG, CPU_MULTI_RECON_SINGLE, CPU_MULTI_RECON_AB,
+                        CPU_MULTI_RECON_AB_SINGLE, SMOKE)}
 
 
 def get_preset(name: str, **overrides) -> TrainPreset:
