@@ -214,7 +214,8 @@ CPU_MULTI_SINGLE = replace(
 CPU_MULTI_RECON = replace(
     CPU_MULTI,
     # ``cpu-multi`` with the extra exemplars as reconstruction pairs only: the discriminators
-    # see the bundled exemplar alone. The shipped building model (checkpoints/README.md).
+    # see the bundled exemplar alone. The shipped building model's geometry 58000-66000
+    # (checkpoints/README.md).
     name="cpu-multi-recon",
     extra_adversarial=False,
 )
