@@ -763,6 +763,11 @@ def test_a_preset_can_replace_the_categorys_geometry_weights(one_thread):
                    geometry_beta=None) == PRESETS["cpu-multi-recon"]
     assert replace(PRESETS["cpu-multi-recon-ab-single"], name=ab.name,
                    multiresolution=True) == ab
+    abx4 = PRESETS["cpu-multi-recon-abx4"]
+    assert (abx4.extra_exemplars, ab.extra_exemplars) == (4, 2)
+    assert replace(abx4, name=ab.name, extra_exemplars=2) == ab
+    assert replace(PRESETS["cpu-multi-recon-abx4-single"], name=abx4.name,
+                   multiresolution=True) == abx4
     old = {k: v for k, v in PRESETS["cpu-multi-recon"].to_dict().items()
            if k not in ("geometry_alpha", "geometry_beta")}  # checkpoints from before the fields
     assert TrainPreset.from_dict(old) == PRESETS["cpu-multi-recon"]

@@ -247,7 +247,7 @@ CPU_MULTI_RECON_SINGLE = replace(
 CPU_MULTI_RECON_AB = replace(
     CPU_MULTI_RECON,
     # ``cpu-multi-recon`` with the geometry style branch weighted 2 (building: 0.5) and the
-    # geometry reconstruction 20 (10): the shipped building model's last 3000 iterations,
+    # geometry reconstruction 20 (10): the shipped building model's geometry 66000-69000,
     # which keep each style apart (checkpoints/README.md, sessions 12 and 13).
     name="cpu-multi-recon-ab",
     geometry_alpha=2.0,
@@ -258,6 +258,21 @@ CPU_MULTI_RECON_AB_SINGLE = replace(
     CPU_MULTI_RECON_AB,
     # The single-resolution ablation of ``cpu-multi-recon-ab``.
     name="cpu-multi-recon-ab-single",
+    multiresolution=False,
+)
+
+CPU_MULTI_RECON_ABX4 = replace(
+    CPU_MULTI_RECON_AB,
+    # ``cpu-multi-recon-ab`` with 5 exemplars per style instead of 3: the shipped building
+    # model's geometry 69000-72000 (checkpoints/README.md, sessions 13 and 14).
+    name="cpu-multi-recon-abx4",
+    extra_exemplars=4,
+)
+
+CPU_MULTI_RECON_ABX4_SINGLE = replace(
+    CPU_MULTI_RECON_ABX4,
+    # The single-resolution ablation of ``cpu-multi-recon-abx4``.
+    name="cpu-multi-recon-abx4-single",
     multiresolution=False,
 )
 
@@ -292,7 +307,8 @@ PRESETS: dict[str, TrainPreset] = {
     p.name: p for p in (PAPER, CPU, CPU_SINGLE, CPU_WIDE, CPU_WIDE_SINGLE, CPU_MULTI,
                         CPU_MULTI_SINGLE, CPU_MULTI_RECON, CPU_MULTI_RECON_FINE,
                         CPU_MULTI_RECON_NEG, CPU_MULTI_RECON_SINGLE, CPU_MULTI_RECON_AB,
-                        CPU_MULTI_RECON_AB_SINGLE, SMOKE)}
+                        CPU_MULTI_RECON_AB_SINGLE, CPU_MULTI_RECON_ABX4,
+                        CPU_MULTI_RECON_ABX4_SINGLE, SMOKE)}
 
 
 def get_preset(name: str, **overrides) -> TrainPreset:
