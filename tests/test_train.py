@@ -771,3 +771,38 @@ def test_a_preset_can_replace_the_categorys_geometry_weights(one_thread):
     old = {k: v for k, v in PRESETS["cpu-multi-recon"].to_dict().items()
            if k not in ("geometry_alpha", "geometry_beta")}  # checkpoints from before the fields
     assert TrainPreset.from_dict(old) == PRESETS["cpu-multi-recon"]
+
+
+def test_a_moving_average_of_the_generator_is_what_the_model_file_gets(data, tmp_path,
+                                                                        one_thread):
+    from dataclasses import replace
+
+    from shaddr_core.train.ddp import Dist
+    from shaddr_core.train.geometry import GeometryPhase
+    from shaddr_core.train.trainer import TrainJob, train
+
+    preset = replace(PRESETS["smoke"], name="smoke-ema", ema=0.9)
+    phase = GeometryPhase(preset, get_category("building"), 2, Dist(0, 1, torch.device("cpu")))
+    before = [p.detach().clone() for p in phase.average.parameters()]
+    with torch.no_grad():
+        for p in phase.model.parameters():
+            p.add_(1.0)
+    phase.update_average()
+    for avg, old in zip(phase.average.parameters(), before, strict=True):
+        assert torch.allclose(avg, old + 0.1, atol=1e-6)  # 10% of the way to the new weights
+
+    def run(out: Path, steps: int, resume: bool = False) -> dict:
+        train(TrainJob(get_category("building"), preset, "geometry", out, data / "content",
+                       data / "styles", steps=steps, resume=resume))
+        return load_checkpoint(out / "checkpoint.pt")["phases"]["geometry"]
+
+    whole = run(tmp_path / "whole", 6)
+    run(tmp_path / "split", 3)
+    split = run(tmp_path / "split", 6, resume=True)
+    assert _all_tensors_equal(whole["models"], split["models"])  # the average resumes exactly
+    assert _all_tensors_equal(whole["training"], split["training"])
+    averaged = whole["models"]["geometry_generator"]
+    trained = whole["training"]["trained"]["geometry_generator"]
+    assert any(not torch.equal(averaged[k], trained[k]) for k in averaged)
+    shipped = load_model(tmp_path / "whole" / "model.pt").geometry.state_dict()
+    assert all(torch.equal(shipped[k], averaged[k]) for k in averaged)

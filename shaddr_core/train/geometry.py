@@ -153,5 +153,5 @@ class GeometryPhase(Phase):
     def preview_generate(self, coarse: torch.Tensor, style: int) -> tuple[torch.Tensor, None]:
         """Fine occupancy of a whole padded coarse grid in one style (no colours yet)."""
         with torch.no_grad(), self.autocast():
-            out = self.model(coarse, torch.tensor([style], device=self.device))
+            out = self.shipped(coarse, torch.tensor([style], device=self.device))
         return out["fine"].float(), None

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import contextlib
+import copy
 import logging
 from collections.abc import Iterator
 
@@ -80,6 +81,24 @@ class Phase:
         self.opt_d = self.adam(self.dis)
         self.model_ddp = ddp.wrap(self.model, self.dist)
         self.dis_ddp = ddp.wrap(self.dis, self.dist)
+        self.average = None
+        if self.preset.ema > 0:
+            self.average = copy.deepcopy(self.model).requires_grad_(False)
+
+    @property
+    def shipped(self) -> nn.Module:
+        """The generator with codes that the model file gets: the average when there is one."""
+        return self.model if self.average is None else self.average
+
+    @torch.no_grad()
+    def update_average(self) -> None:
+        """One step of the moving average (``preset.ema``) towards the current weights."""
+        if self.average is None:
+            return
+        for avg, new in zip(self.average.parameters(), self.model.parameters(), strict=True):
+            avg.lerp_(new, 1.0 - self.preset.ema)
+        for avg, new in zip(self.average.buffers(), self.model.buffers(), strict=True):
+            avg.copy_(new)
 
     @staticmethod
     def update(opt: torch.optim.Optimizer, loss: torch.Tensor) -> None:
@@ -90,20 +109,35 @@ class Phase:
     # ----- state (a subclass sets generator, codes, dis, opt_g, opt_d) ---------------------
 
     def models_state(self) -> dict:
-        """What inference needs (goes into the model file too)."""
-        return {f"{self.name}_generator": self.generator.state_dict(),
-                f"{self.name}_codes": self.codes.state_dict()}
+        """What inference needs (goes into the model file too): the averaged generator and
+        codes under ``preset.ema``, else the trained ones."""
+        return self._generator_state(self.shipped)
+
+    def _generator_state(self, model: nn.Module) -> dict:
+        return {f"{self.name}_generator": model.generator.state_dict(),
+                f"{self.name}_codes": model.codes.state_dict()}
 
     def training_state(self) -> dict:
-        return {"discriminators": self.dis.state_dict(), "opt_g": self.opt_g.state_dict(),
-                "opt_d": self.opt_d.state_dict()}
+        """Discriminators and optimizers; under ``preset.ema`` also the trained (not averaged)
+        generator and codes, which a resumed run goes on from."""
+        state = {"discriminators": self.dis.state_dict(), "opt_g": self.opt_g.state_dict(),
+                 "opt_d": self.opt_d.state_dict()}
+        if self.average is not None:
+            state["trained"] = self._generator_state(self.model)
+        return state
 
     def load(self, models: dict, training: dict) -> None:
         """Everything from a checkpoint; what is stored as None (discriminators after a preset
         upgrade, ``trainer.upgrade_preset``; everything but the generator from a model file,
-        ``checkpoint.checkpoint_from_model``) keeps its new weights and optimizer."""
-        self.generator.load_state_dict(models[f"{self.name}_generator"])
-        self.codes.load_state_dict(models[f"{self.name}_codes"])
+        ``checkpoint.checkpoint_from_model``) keeps its new weights and optimizer. A moving
+        average starts from ``models``; training goes on from the trained weights where the
+        checkpoint has them (a run with ``preset.ema``), else from ``models`` too."""
+        trained = training.get("trained") or models
+        self.generator.load_state_dict(trained[f"{self.name}_generator"])
+        self.codes.load_state_dict(trained[f"{self.name}_codes"])
+        if self.average is not None:
+            self.average.generator.load_state_dict(models[f"{self.name}_generator"])
+            self.average.codes.load_state_dict(models[f"{self.name}_codes"])
         if training["opt_g"] is not None:
             self.opt_g.load_state_dict(training["opt_g"])
         else:

@@ -166,4 +166,4 @@ class TexturePhase(Phase):
                          ) -> tuple[torch.Tensor, torch.Tensor]:
         """Fine occupancy and colours of a whole padded coarse grid in one style."""
         with torch.no_grad():
-            return self._generate(self.model, coarse, torch.tensor([style], device=self.device))
+            return self._generate(self.shipped, coarse, torch.tensor([style], device=self.device))

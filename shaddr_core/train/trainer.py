@@ -214,6 +214,7 @@ class _Run:
         for step in range(self.start, target):
             t0 = time.perf_counter()
             losses = self.phase.step(step, self.sampler)
+            self.phase.update_average()
             seconds = time.perf_counter() - t0
             done = step + 1
             if self.log is not None:
