@@ -96,9 +96,7 @@ class Phase:
         if self.average is None:
             return
         for avg, new in zip(self.average.parameters(), self.model.parameters(), strict=True):
-            avg.lerp_(new, 1.0 - self.preset.ema)
-        for avg, new in zip(self.average.buffers(), self.model.buffers(), strict=True):
-            avg.copy_(new)
+            avg.lerp_(new, 1.0 - self.preset.ema)  # the generators have no buffers
 
     @staticmethod
     def update(opt: torch.optim.Optimizer, loss: torch.Tensor) -> None:
