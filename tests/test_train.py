@@ -768,6 +768,11 @@ def test_a_preset_can_replace_the_categorys_geometry_weights(one_thread):
     assert replace(abx4, name=ab.name, extra_exemplars=2) == ab
     assert replace(PRESETS["cpu-multi-recon-abx4-single"], name=abx4.name,
                    multiresolution=True) == abx4
+    x8 = PRESETS["cpu-multi-recon-abx8-ema"]
+    assert (x8.extra_exemplars, x8.ema, abx4.ema) == (8, 0.999, 0.0)
+    assert replace(x8, name=abx4.name, extra_exemplars=4, ema=0.0) == abx4
+    assert replace(PRESETS["cpu-multi-recon-abx8-ema-single"], name=x8.name,
+                   multiresolution=True) == x8
     old = {k: v for k, v in PRESETS["cpu-multi-recon"].to_dict().items()
            if k not in ("geometry_alpha", "geometry_beta")}  # checkpoints from before the fields
     assert TrainPreset.from_dict(old) == PRESETS["cpu-multi-recon"]

@@ -280,6 +280,23 @@ CPU_MULTI_RECON_ABX4_SINGLE = replace(
     multiresolution=False,
 )
 
+CPU_MULTI_RECON_ABX8_EMA = replace(
+    CPU_MULTI_RECON_ABX4,
+    # 9 exemplars per style and a moving average of the generator (decay 0.999), which keeps
+    # the styles apart that the extras alone merge: the next recipe for the building model
+    # (checkpoints/README.md, session 15).
+    name="cpu-multi-recon-abx8-ema",
+    extra_exemplars=8,
+    ema=0.999,
+)
+
+CPU_MULTI_RECON_ABX8_EMA_SINGLE = replace(
+    CPU_MULTI_RECON_ABX8_EMA,
+    # The single-resolution ablation of ``cpu-multi-recon-abx8-ema``.
+    name="cpu-multi-recon-abx8-ema-single",
+    multiresolution=False,
+)
+
 _SMOKE_GENERATOR = GeneratorConfig(
     backbone_channels=(8,), dilations=(1,), head_channels=((8, 8), (8, 8), (4, 4))
 )
@@ -312,7 +329,8 @@ PRESETS: dict[str, TrainPreset] = {
                         CPU_MULTI_SINGLE, CPU_MULTI_RECON, CPU_MULTI_RECON_FINE,
                         CPU_MULTI_RECON_NEG, CPU_MULTI_RECON_SINGLE, CPU_MULTI_RECON_AB,
                         CPU_MULTI_RECON_AB_SINGLE, CPU_MULTI_RECON_ABX4,
-                        CPU_MULTI_RECON_ABX4_SINGLE, SMOKE)}
+                        CPU_MULTI_RECON_ABX4_SINGLE, CPU_MULTI_RECON_ABX8_EMA,
+                        CPU_MULTI_RECON_ABX8_EMA_SINGLE, SMOKE)}
 
 
 def get_preset(name: str, **overrides) -> TrainPreset:
