@@ -89,8 +89,8 @@ def _add_train(sub) -> None:
     p.add_argument("--phase", choices=("geometry", "texture", "all"), default="all")
     p.add_argument("--preset", default=None,
                    help="a name from shaddr_core/train/presets.py: paper, cpu, cpu-single, "
-                        "cpu-multi-recon-abx4 (the shipped model's last), smoke or another there "
-                        "(default: cpu on CPU, paper on CUDA); with --resume: continue with "
+                        "cpu-multi-recon-abx8-ema (the shipped model's last), smoke or another "
+                        "there (default: cpu on CPU, paper on CUDA); with --resume: continue with "
                         "the run's preset as defined now (changed discriminators start anew)")
     p.add_argument("--steps", type=int, default=None, help="iterations per phase")
     p.add_argument("--out", type=Path, default=None,

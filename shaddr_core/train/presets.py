@@ -283,8 +283,8 @@ CPU_MULTI_RECON_ABX4_SINGLE = replace(
 CPU_MULTI_RECON_ABX8_EMA = replace(
     CPU_MULTI_RECON_ABX4,
     # 9 exemplars per style and a moving average of the generator (decay 0.999), which keeps
-    # the styles apart that the extras alone merge: the next recipe for the building model
-    # (checkpoints/README.md, session 15).
+    # the styles apart that the extras alone merge: the shipped building model's geometry
+    # 72000-78000 and texture 18500-21000 (checkpoints/README.md, sessions 15 and 16).
     name="cpu-multi-recon-abx8-ema",
     extra_exemplars=8,
     ema=0.999,
