@@ -18,10 +18,14 @@ from shaddr_core.worker import InferenceWorker, Request, Result, WorkerError, me
 
 
 class RecordingEngine:
-    """Sleeps ``delay`` per request, records what it saw, raises for a negative style."""
+    """Records what it saw, raises for a negative style.
 
-    def __init__(self, delay: float = 0.0) -> None:
-        self.delay = delay
+    With a ``gate``, each request waits for it to be set: a test holds the engine busy for as
+    long as it needs, whatever the machine's speed.
+    """
+
+    def __init__(self, gate: threading.Event | None = None) -> None:
+        self.gate = gate
         self.seen: list[Request] = []
         self.started = threading.Event()
         self.thread: threading.Thread | None = None
@@ -29,14 +33,15 @@ class RecordingEngine:
     def run(self, request: Request) -> Result:
         self.thread = threading.current_thread()
         self.started.set()
-        time.sleep(self.delay)
+        if self.gate is not None:
+            assert self.gate.wait(10), "the test never opened the gate"
         if request.geometry_style < 0:
             raise ValueError(f"no style {request.geometry_style}")
         self.seen.append(request)
         n = int(request.coarse.sum())
         mesh = Mesh(np.zeros((n, 3), np.float32), np.zeros((0, 3), np.int32),
                     np.zeros((n, 3), np.uint8))
-        return Result(request.request_id, mesh, {"total_ms": 1000 * self.delay})
+        return Result(request.request_id, mesh, {"total_ms": 0.0})
 
 
 def _grid(n: int) -> np.ndarray:
@@ -79,23 +84,37 @@ def test_results_come_back_in_order_from_the_worker_thread():
 
 
 def test_submit_never_blocks_and_the_latest_of_a_burst_wins():
-    engine = RecordingEngine(delay=0.05)
+    gate = threading.Event()
+    engine = RecordingEngine(gate=gate)
     worker = InferenceWorker(lambda: engine)
+
+    def request(i: int) -> Request:
+        return Request(_grid(i % 50), i % 8, i % 8, ((i % 8, 0, 0), (i % 8 + 1, 1, 1)),
+                       request_id=i)
+
+    def burst() -> None:
+        for i in range(1, 100):
+            worker.submit(request(i))
+
     try:
-        start = time.perf_counter()
-        for i in range(100):
-            worker.submit(Request(_grid(i % 50), i % 8, i % 8, ((i % 8, 0, 0), (i % 8 + 1, 1, 1)),
-                                  request_id=i))
-        assert time.perf_counter() - start < 0.5  # 100 submits while the engine works
+        worker.submit(request(0))
+        assert engine.started.wait(5)  # request 0 is in flight, held by the gate
+        submitter = threading.Thread(target=burst)
+        submitter.start()
+        submitter.join(5)
+        assert not submitter.is_alive()  # 99 submits returned while the engine was busy
+        gate.set()
         _wait_idle(worker)
-        results = _collect(worker, len(engine.seen))
-        ids = [r.request_id for r in results]
-        assert ids[-1] == 99  # the newest request was computed
-        assert ids == sorted(ids) and len(ids) <= 3  # stale requests were dropped, not queued
-        assert worker.dropped == 100 - len(ids)
-        # the dropped requests' edits reached the engine as one united box
+        results = _collect(worker, 2)
+        assert [r.request_id for r in results] == [0, 99]  # stale requests dropped, not queued
+        assert worker.dropped == 98
+        assert [r.request_id for r in engine.seen] == [0, 99]
+        # the dropped requests' edits reached the engine as one united box, on the newest grid
         assert engine.seen[-1].changed == ((0, 0, 0), (8, 1, 1))
+        assert engine.seen[-1].coarse.sum() == 99 % 50
+        assert engine.seen[-1].geometry_style == 99 % 8
     finally:
+        gate.set()
         assert worker.shutdown()
 
 
@@ -140,14 +159,14 @@ def test_a_failed_model_load_is_reported_for_every_request():
 
 
 def test_shutdown_with_work_in_flight():
-    engine = RecordingEngine(delay=0.3)
+    gate = threading.Event()
+    engine = RecordingEngine(gate=gate)
     worker = InferenceWorker(lambda: engine)
     worker.submit(Request(_grid(1), 0, 0, request_id=1))
     assert engine.started.wait(5)
     worker.submit(Request(_grid(2), 0, 0, request_id=2))  # waiting behind the one in flight
-    start = time.perf_counter()
+    threading.Timer(1.0, gate.set).start()  # request 1 finishes while shutdown waits for it
     assert worker.shutdown(timeout=5)
-    assert time.perf_counter() - start < 2
     assert [r.request_id for r in engine.seen] == [1]  # the waiting request was dropped
     with pytest.raises(RuntimeError):
         worker.submit(Request(_grid(1), 0, 0, request_id=3))
