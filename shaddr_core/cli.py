@@ -108,7 +108,8 @@ def _add_train(sub) -> None:
     p.add_argument("--styles", type=Path, default=None,
                    help="train on the style shapes in this folder instead of the library")
     p.add_argument("--precision", choices=("bf16", "fp32"), default=None,
-                   help="override the preset's (bf16 needs AMX on CPU to be fast)")
+                   help="override the preset's (default: the preset's, but fp32 where the "
+                        "device has no native bf16, such as a CPU without AMX)")
     p.set_defaults(func=run)
 
 

@@ -25,7 +25,7 @@ import torch
 
 from shaddr_core.categories import CATEGORIES, Category
 from shaddr_core.errors import CheckpointError, GridError
-from shaddr_core.nets import GeometryGenerator, TextureGenerator
+from shaddr_core.nets import GeometryGenerator, TextureGenerator, bf16_supported
 from shaddr_core.nets.layers import CODE_DIM
 from shaddr_core.shapes import check_grid
 from shaddr_core.style_field import StyleField
@@ -64,13 +64,6 @@ def default_threads() -> int:
     return len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count()
 
 
-def _bf16_ok(device: torch.device) -> bool:
-    if device.type == "cuda":
-        return torch.cuda.is_bf16_supported()
-    return bool(torch.backends.mkldnn.is_available()
-                and torch.ops.mkldnn._is_mkldnn_bf16_supported())
-
-
 CODE_FIELDS = (("geometry", "geometry_blend"), ("texture", "texture_blend"))
 """The StyleField arrays behind the geometry code and the texture code."""
 
@@ -103,7 +96,7 @@ class Detailizer:
             device = "cuda" if torch.cuda.is_available() else "cpu"
         self.device = torch.device(device)
         if precision is None:
-            precision = "bf16" if _bf16_ok(self.device) else "fp32"
+            precision = "bf16" if bf16_supported(self.device) else "fp32"
         if precision not in ("bf16", "fp32"):
             raise ValueError(f"precision: expected 'bf16' or 'fp32', got {precision!r}")
         self.precision = precision

@@ -811,3 +811,26 @@ def test_a_moving_average_of_the_generator_is_what_the_model_file_gets(data, tmp
     assert any(not torch.equal(averaged[k], trained[k]) for k in averaged)
     shipped = load_model(tmp_path / "whole" / "model.pt").geometry.state_dict()
     assert all(torch.equal(shipped[k], averaged[k]) for k in averaged)
+
+
+@pytest.mark.parametrize("native,forced,expect", [(False, None, False), (False, True, True),
+                                                  (True, None, True)])
+def test_a_bf16_preset_trains_in_fp32_where_bf16_is_not_native(data, tmp_path, one_thread,
+                                                               monkeypatch, caplog, native,
+                                                               forced, expect):
+    import json
+    from dataclasses import replace
+
+    from shaddr_core.train import trainer
+
+    monkeypatch.setattr(trainer, "bf16_supported", lambda device: native)
+    preset = replace(PRESETS["smoke"], geometry_steps=1)
+    assert preset.bf16
+    job = trainer.TrainJob(get_category("building"), preset, "geometry", tmp_path / "run",
+                           data / "content", data / "styles", bf16=forced)
+    with caplog.at_level("WARNING", logger="shaddr_core.train.trainer"):
+        trainer.train(job)
+    config = json.loads((tmp_path / "run" / "config.json").read_text())
+    assert config["preset"]["bf16"] is expect
+    warned = [r.message for r in caplog.records if "no native bf16" in r.getMessage()]
+    assert bool(warned) is (not expect)

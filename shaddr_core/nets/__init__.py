@@ -10,6 +10,7 @@ from shaddr_core.nets.discriminators import (
 )
 from shaddr_core.nets.generator import GeneratorConfig, ValidGenerator, count_parameters
 from shaddr_core.nets.geometry import GeometryGenerator
+from shaddr_core.nets.layers import bf16_supported
 from shaddr_core.nets.texture import TextureGenerator
 
 __all__ = [
@@ -20,6 +21,7 @@ __all__ = [
     "StyleCodes",
     "TextureGenerator",
     "ValidGenerator",
+    "bf16_supported",
     "count_parameters",
     "geometry_discriminator",
     "texture_discriminator",

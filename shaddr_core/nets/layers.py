@@ -18,6 +18,16 @@ LEAK = 0.02
 """Negative slope of every LeakyReLU."""
 
 
+def bf16_supported(device: torch.device) -> bool:
+    """Whether bf16 autocast runs natively on ``device``: a CUDA GPU with bf16, or a CPU whose
+    oneDNN has bf16 kernels (AMX, AVX512-BF16). Elsewhere it is emulated, many times slower
+    than fp32 (16x for a training iteration on an AVX2-only CPU)."""
+    if device.type == "cuda":
+        return torch.cuda.is_bf16_supported()
+    return bool(torch.backends.mkldnn.is_available()
+                and torch.ops.mkldnn._is_mkldnn_bf16_supported())
+
+
 def soft_clamp(x: torch.Tensor, slope: float = 0.002) -> torch.Tensor:
     """Piecewise linear clamp: slope 1 on [0, 1], ``slope`` outside (keeps a gradient)."""
     hard = x.clamp(0.0, 1.0)

@@ -21,7 +21,7 @@ from tqdm import tqdm
 from shaddr_core.categories import Category
 from shaddr_core.errors import CheckpointError, ShaddrError, VoxelFileError
 from shaddr_core.formats.npz import load_coarse_npz, load_style
-from shaddr_core.nets import GeometryGenerator, TextureGenerator
+from shaddr_core.nets import GeometryGenerator, TextureGenerator, bf16_supported
 from shaddr_core.shapes import StyleShape
 from shaddr_core.style_library import list_styles
 from shaddr_core.train import ddp
@@ -366,6 +366,11 @@ def _train(job: TrainJob, d: ddp.Dist) -> Path:
     if job.bf16 is not None and job.bf16 != preset.bf16:
         preset = replace(preset, bf16=job.bf16)
         log.info("precision: %s", "bf16" if job.bf16 else "fp32")
+    elif job.bf16 is None and preset.bf16 and not bf16_supported(d.device):
+        preset = replace(preset, bf16=False)
+        log.warning("precision: fp32, not the preset's bf16: %s has no native bf16, and "
+                    "emulated bf16 trains many times slower (--precision bf16 forces it)",
+                    "this CPU" if d.device.type == "cpu" else d.device)
     ckpt["world_size"] = d.world
     if d.main:
         job.out_dir.mkdir(parents=True, exist_ok=True)
