@@ -832,5 +832,5 @@ def test_a_bf16_preset_trains_in_fp32_where_bf16_is_not_native(data, tmp_path, o
         trainer.train(job)
     config = json.loads((tmp_path / "run" / "config.json").read_text())
     assert config["preset"]["bf16"] is expect
-    warned = [r.message for r in caplog.records if "no native bf16" in r.getMessage()]
-    assert bool(warned) is (not expect)
+    warned = any("no native bf16" in r.getMessage() for r in caplog.records)
+    assert warned is (not expect)
