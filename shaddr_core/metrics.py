@@ -7,8 +7,9 @@ Strict-IoU = IoU with the coarse input; Loose-IoU = intersection / the input's v
 Local patches: ``PATCH``^3 patches centred on random surface voxels of an output are compared
 with patches of the style shapes (``StylePatchBank``). IoU is taken against every distinct patch
 centred on a style's surface, as DECOR-GAN does, exactly wherever it reaches the 0.95 threshold
-(``best_iou_above``: IoU >= t needs voxel counts within a factor t, so each query meets only the
-candidates of about its size). The F-score is taken against a fixed-seed sample of patches
+(``best_iou_above``: IoU >= t needs voxel counts within a factor t and few differing voxels on a
+sparse lattice, so each query is counted exactly against only the few candidates that pass
+both tests). The F-score is taken against a fixed-seed sample of patches
 centred on each style's surface and walls, so it is a lower bound that rises with the sample
 size. A patch *matches* a style when its best score against that style exceeds a threshold.
 LP-IoU / LP-F-score = the share of an output's patches that match any style (threshold 0.95).
@@ -236,6 +237,13 @@ def sample_points(mask: np.ndarray, n: int, rng: np.random.Generator) -> np.ndar
     return points
 
 
+def _pack_words(rows: np.ndarray) -> np.ndarray:
+    """(n, P) bool -> (n, ceil(P / 64)) uint64 bit rows (zero-padded)."""
+    packed = np.packbits(rows, axis=1)
+    packed = np.pad(packed, ((0, 0), (0, -packed.shape[1] % 8)))
+    return np.ascontiguousarray(packed).view(np.uint64)
+
+
 def _distinct_rows(rows: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """One index per distinct row of a bool matrix, and for every row its distinct row's place.
 
@@ -245,9 +253,7 @@ def _distinct_rows(rows: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     n = len(rows)
     if n == 0:
         return np.zeros(0, np.int64), np.zeros(0, np.int64)
-    packed = np.packbits(rows, axis=1)  # (n, ceil(P / 8)) uint8
-    packed = np.pad(packed, ((0, 0), (0, -packed.shape[1] % 8)))
-    words = np.ascontiguousarray(packed).view(np.uint64)  # (n, w)
+    words = _pack_words(rows)  # (n, w)
     order = np.lexsort(words.T[::-1])
     ordered = words[order]
     new = np.ones(n, bool)
@@ -335,46 +341,93 @@ def surface_patch_rows(occ: np.ndarray, size: int = PATCH, chunk: int = 20_000) 
     return rows[np.sort(_distinct_rows(rows)[0])]
 
 
-class SizeSortedPatches:
-    """Distinct patches sorted by voxel count, for ``best_iou_above``.
+def _sample_columns(n_columns: int) -> np.ndarray:
+    """The columns of a flattened cubic patch on its stride-2 lattice (an eighth of its voxels,
+    spread evenly, so a difference anywhere in the patch shows in about an eighth)."""
+    side = round(n_columns ** (1 / 3))
+    if side**3 != n_columns:
+        raise ValueError(f"patch rows: expected size^3 columns, got {n_columns}")
+    return np.arange(n_columns).reshape(side, side, side)[::2, ::2, ::2].ravel()
 
-    rows : (v, P) bool, distinct occupancy rows
+
+class SizeSortedPatches:
+    """Distinct patches sorted by voxel count, for ``best_iou_above``: packed into bits, with
+    their voxels on the stride-2 lattice (``_sample_columns``) apart.
+
+    rows : (v, P) bool, distinct occupancy rows, P = size^3
     """
 
     def __init__(self, rows: np.ndarray) -> None:
         sizes = rows.sum(1)
         order = np.argsort(sizes, kind="stable")
-        self.rows = rows[order]
+        rows = rows[order]
         self.sizes = sizes[order].astype(np.float32)
+        self.bits = _pack_words(rows)  # (v, w) uint64
+        self.sample = rows[:, _sample_columns(rows.shape[1])]  # (v, m) bool
+        self.sample_sizes = self.sample.sum(1).astype(np.float32)
 
     def __len__(self) -> int:
-        return len(self.rows)
+        return len(self.sizes)
 
 
 def best_iou_above(query: PatchSet, candidates: SizeSortedPatches,
-                   threshold: float = LP_THRESHOLD, block: int = 2048) -> np.ndarray:
+                   threshold: float = LP_THRESHOLD, block: int = 2048,
+                   pairs: int = 200_000) -> np.ndarray:
     """For every query patch, its best IoU against the candidates: exact where it is at least
     ``threshold``, a lower bound (possibly 0) below.
 
-    IoU <= min / max of the voxel counts, so a block of candidates of similar size (they are
-    sorted by it) meets only the queries whose counts lie within a factor ``threshold`` of the
-    block's; each block becomes float once.
+    With S = |A| + |B| and D = |A xor B|, IoU = (S - D) / (S + D), so IoU >= t needs
+    D <= r S, r = (1 - t) / (1 + t). Two cheap bounds rule out most pairs before any exact
+    count. IoU <= min / max of the voxel counts, so a block of candidates of similar size (they
+    are sorted by it) meets only the queries whose counts lie within a factor t of the block's.
+    And D >= D' + |n_A - n_B|, with D' the xor on the stride-2 lattice (an eighth of the voxels)
+    and n the counts off it: written as two sums of per-row terms and twice the lattice
+    intersection, the first half of that test is one matrix product. The pairs left are counted
+    exactly on packed bits, ``pairs`` at a time.
     returns : (n,) float32
     """
     order = np.argsort(query.occupancy_size, kind="stable")
-    q, q_size = query.occupancy[order], query.occupancy_size[order]
+    q, q_size = query.occupancy[order] > 0, query.occupancy_size[order]
     best = np.zeros(len(q), np.float32)
-    margin = 1e-4  # keep the band's ends inclusive under float rounding
+    if len(candidates) == 0 or len(q) == 0:
+        return best[query.occupancy_index]
+    ratio = (1 - threshold) / (1 + threshold)
+    margin = 1e-2  # keep every test inclusive under float rounding (counts are integers)
+    q_bits = _pack_words(q)
+    q_sample = q[:, _sample_columns(q.shape[1])]
+    q_rest = q_size - q_sample.sum(1)
+    m = q_sample.shape[1]
+    # rows [2 a', -P, -1] against [b', 1, Q]: 2 |a' & b'| - P_i - Q_j, where the test's half
+    # with +(n_A - n_B) reads 2 |a' & b'| - P_i - Q_j >= 0
+    q_aug = np.empty((len(q), m + 2), np.float32)
+    q_aug[:, :m] = 2 * q_sample
+    q_aug[:, m] = -(q_sample.sum(1) + q_rest - ratio * q_size)
+    q_aug[:, m + 1] = -1
+    c_rest_all = candidates.sizes - candidates.sample_sizes
+    c_aug = np.empty((block, m + 2), np.float32)
     for b in range(0, len(candidates), block):
         sizes = candidates.sizes[b:b + block]
         lo = np.searchsorted(q_size, float(sizes[0]) * threshold - margin, "left")
         hi = np.searchsorted(q_size, float(sizes[-1]) / threshold + margin, "right")
         if lo >= hi:
             continue
-        inter = q[lo:hi] @ candidates.rows[b:b + block].astype(np.float32).T
-        union = q_size[lo:hi, None] + sizes[None, :] - inter
-        score = np.where(union > 0, inter / np.maximum(union, 1), 1.0)
-        best[lo:hi] = np.maximum(best[lo:hi], score.max(1))
+        n = len(sizes)
+        c_rest = c_rest_all[b:b + n]
+        c_aug[:n, :m] = candidates.sample[b:b + n]
+        c_aug[:n, m] = 1
+        c_aug[:n, m + 1] = candidates.sample_sizes[b:b + n] - c_rest - ratio * sizes
+        first = q_aug[lo:hi] @ c_aug[:n].T  # (hi - lo, n)
+        qi, ci = np.nonzero(first >= -margin)
+        # the other half, -(n_A - n_B): 2 |a' & b'| - R_i - T_j = first + 2 n_A - 2 n_B
+        keep = first[qi, ci] + 2 * (q_rest[lo + qi] - c_rest[ci]) >= -margin
+        qi, ci = qi[keep] + lo, ci[keep] + b
+        for s in range(0, len(qi), pairs):
+            i, c = qi[s:s + pairs], ci[s:s + pairs]
+            inter = np.bitwise_count(q_bits[i] & candidates.bits[c]).sum(1, dtype=np.int64)
+            inter = inter.astype(np.float32)
+            union = q_size[i] + candidates.sizes[c] - inter
+            score = np.where(union > 0, inter / np.maximum(union, 1), np.float32(1.0))
+            np.maximum.at(best, i, score.astype(np.float32))
     unsorted = np.empty_like(best)
     unsorted[order] = best
     return unsorted[query.occupancy_index]
