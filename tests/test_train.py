@@ -22,7 +22,12 @@ from shaddr_core.losses import reconstruction_loss
 from shaddr_core.nets import GeometryGenerator, TextureGenerator
 from shaddr_core.render import render, views_for
 from shaddr_core.shapes import CoarseShape, StyleShape
-from shaddr_core.train.checkpoint import atomic_save, load_checkpoint, load_model
+from shaddr_core.train.checkpoint import (
+    atomic_save,
+    load_checkpoint,
+    load_model,
+    remove_stale_temporaries,
+)
 from shaddr_core.train.data import CropSampler, orient, prepare_style, share, style_coarse
 from shaddr_core.train.presets import PRESETS, TrainPreset
 from shaddr_core.train.texture import upsample2
@@ -234,7 +239,10 @@ def test_resume_after_a_kill_equals_an_uninterrupted_run(data, tmp_path):
     killed = load_checkpoint(broken / "checkpoint.pt")
     assert "texture" not in killed["phases"]
     assert 0 < killed["phases"]["geometry"]["step"] < steps  # it died mid-phase
-    assert not list(broken.glob(".*.tmp"))
+    # a kill while saving leaves the killed writer's temporary file (planted here, as the kill
+    # does not always land in a save); the resumed run removes it
+    assert all(p.name.endswith(f".{proc.pid}.tmp") for p in broken.glob(".*.tmp"))
+    (broken / f".model.pt.{proc.pid}.tmp").write_bytes(b"half a file")
 
     subprocess.run(cmd + _train_args(data, broken, steps, "--resume"), env=env, check=True,
                    capture_output=True, timeout=300)
@@ -247,6 +255,19 @@ def test_resume_after_a_kill_equals_an_uninterrupted_run(data, tmp_path):
     steps_logged = [int(r.split(",")[0]) for r in
                     (broken / "losses_geometry.csv").read_text().splitlines()[1:]]
     assert steps_logged == list(range(steps))  # no duplicates from the replayed steps
+    assert not list(broken.glob(".*.tmp"))
+
+
+def test_only_the_temporaries_of_writers_that_no_longer_run_are_removed(tmp_path):
+    dead = subprocess.Popen([sys.executable, "-c", "pass"])
+    dead.wait()
+    stale = tmp_path / f".model.pt.{dead.pid}.tmp"
+    live = tmp_path / f".checkpoint.pt.{os.getpid()}.tmp"  # a save in progress
+    other = tmp_path / "notes.tmp"
+    for p in (stale, live, other):
+        p.write_bytes(b"x")
+    assert remove_stale_temporaries(tmp_path) == [stale]
+    assert not stale.exists() and live.exists() and other.exists()
 
 
 def test_torchrun_two_processes_on_cpu(data, tmp_path):

@@ -3,7 +3,8 @@
 Both are ``torch.save`` files of plain containers and tensors (loadable with
 ``weights_only=True``), written atomically: to a temporary file in the same folder, flushed to
 disk, then ``os.replace``d over the old one, so a kill at any moment leaves either the old or
-the new file, never a broken one.
+the new file, never a broken one (and, if it came mid-write, the killed writer's temporary
+file, which the next run in that folder removes).
 
 Training checkpoint (``checkpoint.pt``): ``format``, ``version``, ``category`` (dict),
 ``preset`` (dict), ``style_names``, ``world_size``, and per phase ("geometry", "texture") a dict
@@ -55,6 +56,28 @@ def atomic_save(obj: dict, path: Path) -> None:
         os.replace(tmp, path)
     finally:
         tmp.unlink(missing_ok=True)
+
+
+def _running(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:  # someone else's process
+        return True
+    return True
+
+
+def remove_stale_temporaries(folder: Path) -> list[Path]:
+    """Delete the temporary files of ``atomic_save`` whose writer no longer runs (a run killed
+    while writing leaves one behind); returns the files removed."""
+    removed = []
+    for tmp in Path(folder).glob(".*.*.tmp"):
+        pid = tmp.name.rsplit(".", 2)[-2]
+        if pid.isdigit() and not _running(int(pid)):
+            tmp.unlink(missing_ok=True)
+            removed.append(tmp)
+    return removed
 
 
 def _load(path: Path, *expected: str) -> dict:

@@ -32,6 +32,7 @@ from shaddr_core.train.checkpoint import (
     load_checkpoint,
     model_from_checkpoint,
     new_checkpoint,
+    remove_stale_temporaries,
 )
 from shaddr_core.train.data import (
     CropSampler,
@@ -374,6 +375,8 @@ def _train(job: TrainJob, d: ddp.Dist) -> Path:
     ckpt["world_size"] = d.world
     if d.main:
         job.out_dir.mkdir(parents=True, exist_ok=True)
+        for tmp in remove_stale_temporaries(job.out_dir):
+            log.info("removed %s, left by a run killed while saving", tmp.name)
         (job.out_dir / "config.json").write_text(json.dumps(
             {"category": job.category.to_dict(), "preset": preset.to_dict(),
              "styles": names, "world_size": d.world}, indent=2))
