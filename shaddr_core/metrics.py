@@ -427,7 +427,7 @@ def best_iou_above(query: PatchSet, candidates: SizeSortedPatches,
             inter = inter.astype(np.float32)
             union = q_size[i] + candidates.sizes[c] - inter
             score = np.where(union > 0, inter / np.maximum(union, 1), np.float32(1.0))
-            np.maximum.at(best, i, score.astype(np.float32))
+            np.maximum.at(best, i, score)
     unsorted = np.empty_like(best)
     unsorted[order] = best
     return unsorted[query.occupancy_index]

@@ -59,12 +59,13 @@ def atomic_save(obj: dict, path: Path) -> None:
 
 
 def _running(pid: int) -> bool:
+    """Whether a process with this id exists (signal 0 checks without sending anything)."""
     try:
         os.kill(pid, 0)
     except ProcessLookupError:
         return False
-    except PermissionError:  # someone else's process
-        return True
+    except PermissionError:  # it exists, but is another user's
+        pass
     return True
 
 
