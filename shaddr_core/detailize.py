@@ -30,7 +30,7 @@ from shaddr_core.nets.layers import CODE_DIM
 from shaddr_core.shapes import check_grid
 from shaddr_core.style_field import StyleField
 from shaddr_core.surface import BlockMesher, Box, union_box
-from shaddr_core.voxels import bounding_box, crop_box, dilate
+from shaddr_core.voxels import bounding_box, crop_box, dilate, ground_row
 from shaddr_core.worker import Request, Result
 
 log = logging.getLogger(__name__)
@@ -113,6 +113,10 @@ class Detailizer:
                               else texture_codes.detach().float().to(self.device))
         self.style_names = list(style_names or [])
         self.halo = geometry.halo if texture is None else max(geometry.halo, texture.halo)
+        self.heights = any(net is not None and net.cfg.height_period
+                           for net in (geometry, texture))
+        """Whether a net sees each row's level above the ground (``height_period``): then
+        moving the ground redoes the whole shape."""
         """Coarse voxels an output depends on in every direction (the receptive field)."""
         if texture is None:
             self.color_factor = 8
@@ -237,7 +241,7 @@ class Detailizer:
 
         Returns occupancy (8 n0, 8 n1, 8 n2) float32 and colours (8 n0 / f, ..., 3) uint8.
         """
-        block, _ = crop_box(coarse, lo, hi, pad=self.halo)
+        block, offset = crop_box(coarse, lo, hi, pad=self.halo)
         x = torch.from_numpy(block.astype(np.float32))[None, None].to(self.device)
         x = x.contiguous(memory_format=torch.channels_last_3d)  # (1, 1, n + 2h, ...)
         gcode, tcode = self._codes(styles, lo, hi)
@@ -249,18 +253,24 @@ class Detailizer:
                 return t
             return t[:, :, c:t.shape[2] - c, c:t.shape[3] - c, c:t.shape[4] - c]
 
+        ground = ground_row(coarse)
+
+        def level(net: torch.nn.Module) -> int:
+            """The level of that net's first input row above the ground (its height input)."""
+            return int(offset[1]) + self.halo - net.halo - ground
+
         bf16 = self.precision == "bf16"
         with torch.inference_mode(), torch.autocast(self.device.type, dtype=torch.bfloat16,
                                                     enabled=bf16):
-            occ = self.geometry(cut(self.geometry, x), cut(self.geometry, gcode),
-                                ("fine",))["fine"]
+            occ = self.geometry(cut(self.geometry, x), cut(self.geometry, gcode), ("fine",),
+                                level(self.geometry))["fine"]
             occ = occ[0, 0].float().cpu().numpy()  # (8n0, 8n1, 8n2)
             if self.texture is None:
                 rgb = np.empty((*(hi - lo), 3), np.uint8)
                 rgb[...] = UNTEXTURED
                 return occ, rgb
             t = self.texture
-            rgb = t(cut(t, x), cut(t, gcode), cut(t, tcode))[t.output_name][0]
+            rgb = t(cut(t, x), cut(t, gcode), cut(t, tcode), level(t))[t.output_name][0]
             # (3, D, H, W) channels-last in memory -> (D, H, W, 3) in memory order, then uint8
             rgb = (rgb.permute(1, 2, 3, 0).float().clamp(0, 1) * 255).round().to(torch.uint8)
         return occ, rgb.cpu().numpy()
@@ -342,6 +352,8 @@ class Detailizer:
         paths = [[u is None for u in _uniform_codes(f)] for f in (styles, state.styles)]
         if paths[0] != paths[1]:  # vector <-> field codes: everything rounds anew (see _codes)
             boxes.append((np.zeros(3, int), np.full(3, self.category.coarse)))
+        if self.heights and ground_row(coarse) != ground_row(state.coarse):
+            boxes.append((np.zeros(3, int), np.full(3, self.category.coarse)))  # new levels
         state.box = ((0, 0, 0), (0, 0, 0))
         state.coarse = coarse.copy()
         state.styles = styles.copy()

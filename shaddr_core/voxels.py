@@ -97,6 +97,13 @@ def bounding_box(grid: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return lo, hi
 
 
+def ground_row(grid: np.ndarray) -> int:
+    """The lowest occupied row along y (axis 1, up), where a shape stands; 0 when empty."""
+    grid = _as_grid(grid, exact_ndim=True)
+    hits = np.flatnonzero(np.any(grid, axis=(0, 2)))
+    return int(hits[0]) if hits.size else 0
+
+
 def crop_box(
     grid: np.ndarray, lo: np.ndarray, hi: np.ndarray, pad: int = 0
 ) -> tuple[np.ndarray, np.ndarray]:

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -16,7 +17,7 @@ from shaddr_core.nets import GeneratorConfig, GeometryGenerator, TextureGenerato
 from shaddr_core.surface import LEVEL, extract_mesh
 from shaddr_core.train.checkpoint import atomic_save, model_from_checkpoint, new_checkpoint
 from shaddr_core.train.presets import SMOKE
-from shaddr_core.voxels import downsample_max
+from shaddr_core.voxels import bounding_box, downsample_max
 from shaddr_core.worker import Request
 
 TINY = GeneratorConfig(backbone_channels=(8, 8), dilations=(1, 1),
@@ -26,10 +27,10 @@ CATEGORY = Category("tiny", coarse=SIDE, n_styles=3)
 MIRRORED = Category("tiny-mirrored", coarse=SIDE, symmetric=True, n_styles=3)
 
 
-def _nets(seed: int = 0, cfg: GeneratorConfig = TINY):
+def _nets(seed: int = 0, cfg: GeneratorConfig = TINY, texture_cfg: GeneratorConfig | None = None):
     """Untrained small generators whose output crosses the iso level inside the mask."""
     torch.manual_seed(seed)
-    geometry, texture = GeometryGenerator(cfg), TextureGenerator(cfg)
+    geometry, texture = GeometryGenerator(cfg), TextureGenerator(texture_cfg or cfg)
     with torch.no_grad():
         geometry.outputs["to_fine"].weight.mul_(6)
         geometry.outputs["to_fine"].bias.fill_(0.45)
@@ -37,8 +38,10 @@ def _nets(seed: int = 0, cfg: GeneratorConfig = TINY):
     return geometry, texture, codes, -codes
 
 
-def _detailizer(category: Category = CATEGORY, precision: str = "bf16") -> Detailizer:
-    geometry, texture, gcodes, tcodes = _nets()
+def _detailizer(category: Category = CATEGORY, precision: str = "bf16",
+                cfg: GeneratorConfig = TINY, texture_cfg: GeneratorConfig | None = None
+                ) -> Detailizer:
+    geometry, texture, gcodes, tcodes = _nets(cfg=cfg, texture_cfg=texture_cfg)
     return Detailizer(category, geometry, texture, gcodes, tcodes, device="cpu",
                       precision=precision)
 
@@ -109,6 +112,55 @@ def test_incremental_update_in_float32_is_exact_to_rounding():
     coarse[7, 5:8, 3:6] = True
     state = d.update(state, coarse)
     _assert_same(state, d.detailize(coarse, 2, 0), 1, atol=1e-5)
+
+
+def test_a_height_input_is_exact_in_full_and_incremental_passes_and_follows_the_ground():
+    tall = replace(TINY, height_period=3)
+    wide = replace(tall, dilations=(1, 2))  # a texture halo larger than the geometry's
+    d = _detailizer(precision="fp32", cfg=tall, texture_cfg=wide)
+    coarse = _shape()  # standing on row 0
+    state = d.detailize(coarse, 1, 1)
+    geometry, texture, gcodes, tcodes = _nets(cfg=tall, texture_cfg=wide)
+    assert texture.halo > geometry.halo
+    with torch.no_grad():
+        h = geometry.halo
+        x = torch.from_numpy(np.pad(coarse, h).astype(np.float32))[None, None]
+        occ = geometry(x, gcodes[1:2], level=-h)["fine"][0, 0].numpy()
+        # the level changes the features (an untrained head hardly passes them on)
+        features = [geometry.backbone(x, gcodes[1:2], lv) for lv in (-h, 1 - h)]
+        h = texture.halo
+        x = torch.from_numpy(np.pad(coarse, h).astype(np.float32))[None, None]
+        rgb = texture(x, gcodes[1:2], tcodes[1:2], level=-h)["fine"][0].permute(1, 2, 3, 0)
+        for net, codes in ((geometry, (gcodes[1:2],)), (texture, (gcodes[1:2], tcodes[1:2]))):
+            with pytest.raises(ValueError, match="height input"):
+                net(x, *codes)
+    np.testing.assert_allclose(state.occupancy, occ, atol=1e-5, rtol=0)
+    assert (features[0] - features[1]).abs().max() > 0.5 * features[0].abs().max()
+    mask = generator_mask(coarse, 8)
+    expected = np.round(np.clip(rgb.numpy(), 0, 1) * 255)[mask]
+    assert np.abs(state.colors[mask].astype(int) - expected).max() <= 1
+    edited = coarse.copy()
+    edited[7, 5:8, 3:6] = True
+    _assert_same(d.update(d.detailize(coarse, 1, 1), edited), d.detailize(edited, 1, 1), 1,
+                 atol=1e-5)
+    # levels count from the ground: the shape one row up is the same output one row up
+    up = np.roll(coarse, 1, axis=1)
+    raised = d.detailize(up, 1, 1)
+    np.testing.assert_allclose(raised.occupancy[:, 8:], state.occupancy[:, :-8], atol=1e-5)
+    # so an edit that moves the ground redoes every level, far from the edit too
+    lowered = up.copy()
+    lowered[0, 0, 0] = True
+    update = d.update(raised, lowered)
+    _assert_same(update, d.detailize(lowered, 1, 1), 1, atol=1e-5)
+    lo, hi = bounding_box(lowered)
+    assert np.all(np.asarray(update.box[1]) - update.box[0] >= 8 * (hi - lo))
+    back = d.update(d.detailize(lowered, 1, 1), up)  # the ground moves up again
+    assert np.all(np.asarray(back.box[1]) - back.box[0] >= 8 * (hi - lo - 1))
+    # an edit that keeps the ground stays local
+    kept = lowered.copy()
+    kept[9, 1, 9] = True
+    small = d.update(d.detailize(lowered, 1, 1), kept)
+    assert np.all(np.asarray(small.box[1]) - small.box[0] <= 8 * (1 + 2 * d.halo))
 
 
 def test_an_unchanged_grid_costs_nothing():

@@ -527,6 +527,10 @@ def test_checkpoint_files_are_checked(tmp_path):
 def test_presets_round_trip_through_a_dict():
     for preset in PRESETS.values():
         assert TrainPreset.from_dict(preset.to_dict()) == preset
+    # a preset saved before the height input existed reads as one without it
+    old = PRESETS["cpu-multi-recon-abx8-ema"].to_dict()
+    del old["geometry"]["height_period"], old["texture"]["height_period"]
+    assert TrainPreset.from_dict(old) == PRESETS["cpu-multi-recon-abx8-ema"]
 
 
 def test_init_fine_tunes_a_run_under_a_preset_with_the_same_weight_shapes(data, tmp_path,
@@ -565,6 +569,55 @@ def test_init_fine_tunes_a_run_under_a_preset_with_the_same_weight_shapes(data, 
     with pytest.raises(ShaddrError, match="cannot resume"):
         train(TrainJob(get_category("building"), wide, "geometry", new, data / "content",
                        data / "styles", steps=8, resume=True, init=src))
+
+
+def test_init_adds_a_height_input_that_starts_from_the_same_outputs(data, tmp_path, one_thread):
+    from dataclasses import replace
+
+    from shaddr_core.train.trainer import TrainJob, train
+
+    cat = get_category("building")
+    old = replace(PRESETS["smoke"], name="smoke-ema", ema=0.9, geometry_steps=4, texture_steps=2)
+    src = tmp_path / "src"
+    train(TrainJob(cat, old, "all", src, data / "content", data / "styles"))
+    tall = replace(old, name="smoke-height", geometry=replace(old.geometry, height_period=3))
+
+    # one iteration at learning rate 0, no average: the trained weights with a zero input
+    still = tmp_path / "still"
+    train(TrainJob(cat, replace(tall, lr=0.0, ema=0.0), "geometry", still, data / "content",
+                   data / "styles", steps=5, init=src))
+    trained = load_checkpoint(src / "checkpoint.pt")["phases"]["geometry"]["training"]["trained"]
+    before = GeometryGenerator(old.geometry)
+    before.load_state_dict(trained["geometry_generator"])
+    after = load_model(still / "model.pt").geometry
+    first = after.state_dict()["backbone_layers.0.conv.weight"]
+    assert first.shape[1] == 4 and not first[:, 1:].any()
+    crops, _ = _whole_style_crops(data, after.halo)
+    assert [c.level for c in crops] == [-2 - after.halo] * 2  # standing on row 0, margin 2
+    codes = trained["geometry_codes"]["table"]
+    with torch.no_grad():
+        for c in crops:
+            code = codes[c.style]
+            for row in (c.level, c.level + 1):  # any row: the new input has no weight yet
+                torch.testing.assert_close(after(c.coarse, code, level=row)["fine"],
+                                           before(c.coarse, code)["fine"])
+
+    # training goes on from the widened weights, average and optimizer, and uses the input
+    new = tmp_path / "new"
+    train(TrainJob(cat, tall, "geometry", new, data / "content", data / "styles", steps=8,
+                   init=src))
+    model = load_model(new / "model.pt")
+    assert model.geometry.cfg.height_period == 3
+    assert model.geometry.state_dict()["backbone_layers.0.conv.weight"][:, 1:].abs().sum() > 0
+    c = crops[0]
+    code = model.geometry_codes[c.style]
+    with torch.no_grad():
+        a, b = (model.geometry(c.coarse, code, level=r)["fine"] for r in (c.level, c.level + 1))
+    assert (a - b).abs().max() > 0
+    # the texture phase runs the frozen geometry with its height input
+    train(TrainJob(cat, tall, "texture", new, data / "content", data / "styles", steps=3,
+                   resume=True))
+    assert load_checkpoint(new / "checkpoint.pt")["phases"]["texture"]["step"] == 3
 
 
 def test_init_from_a_model_file_brings_its_generators_with_new_discriminators(

@@ -91,6 +91,16 @@ def test_bounding_box_of_empty_grid_raises():
         voxels.bounding_box(np.zeros((3, 3, 3), bool))
 
 
+def test_ground_row_is_the_lowest_occupied_row_along_y(random_grid):
+    grid = np.zeros((6, 7, 8), bool)
+    assert voxels.ground_row(grid) == 0  # nothing stands anywhere
+    grid[5, 4, 7] = True
+    grid[0, 6, 0] = True
+    assert voxels.ground_row(grid) == 4
+    sparse = random_grid((5, 9, 4), density=0.02, seed=3)
+    assert voxels.ground_row(sparse) == voxels.bounding_box(sparse)[0][1] > 0
+
+
 def test_crop_box_pads_with_zeros_outside_and_paste_inverts(random_grid):
     grid = random_grid((6, 7, 8), density=0.6)
     lo, hi = np.array([0, 2, 5]), np.array([3, 7, 8])

@@ -27,6 +27,7 @@ changed box: ``head`` maps features ``(m + 2 head_halo)`` -> outputs ``(8m)``, s
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 
 import torch
@@ -49,6 +50,11 @@ class GeneratorConfig:
     Three stages end at x8 ("fine"); two end at x4 ("half" only)."""
     out_width: int = 8
     """Channels the output convs compute before slicing (8 avoids a slow CPU kernel)."""
+    height_period: int = 0
+    """0: the input is occupancy alone (the paper's). P > 0: the backbone also sees each
+    coarse row's level above the shape's ground (its lowest occupied row), as
+    ``height_features``: buildings repeat their floors every P rows and dress the ground
+    floor apart, which occupancy alone cannot tell a wall cell."""
 
     def __post_init__(self) -> None:
         if len(self.backbone_channels) != len(self.dilations) or not self.dilations:
@@ -63,7 +69,25 @@ class GeneratorConfig:
             dilations=tuple(d["dilations"]),
             head_channels=tuple(tuple(s) for s in d["head_channels"]),
             out_width=d["out_width"],
+            height_period=d.get("height_period", 0),
         )
+
+
+HEIGHT_CHANNELS = 3
+"""Input channels of ``height_features``."""
+
+
+def height_features(level: int, size: int, period: int, device: torch.device) -> torch.Tensor:
+    """The height input of ``size`` rows from ``level`` up: (1, 3, 1, size, 1) float.
+
+    level : the first row's level above the shape's ground (``voxels.ground_row``).
+    Channels: sin and cos of 2 pi y / period (the row's place in its floor), and 1 on the
+    ground row (y = 0). Rows below the ground (a crop's halo) get the same formula.
+    """
+    y = torch.arange(level, level + size, device=device, dtype=torch.float32)
+    angle = y * (2 * math.pi / period)
+    feats = torch.stack([angle.sin(), angle.cos(), (y == 0).float()])  # (3, size)
+    return feats[None, :, None, :, None]
 
 
 @dataclass
@@ -96,7 +120,9 @@ class ValidGenerator(nn.Module):
         self.cfg = cfg
         self.out_channels = out_channels
         self.backbone_layers = nn.ModuleList()
-        c = 1
+        self.in_channels = 1 + (HEIGHT_CHANNELS if cfg.height_period else 0)
+        """Channels of the first conv: occupancy, then the height input if there is one."""
+        c = self.in_channels
         for ch, d in zip(cfg.backbone_channels, cfg.dilations, strict=True):
             self.backbone_layers.append(BiasedConv(c, ch, dilation=d))
             c = ch
@@ -184,12 +210,24 @@ class ValidGenerator(nn.Module):
 
     # ----- forward ---------------------------------------------------------------------------
 
-    def backbone(self, coarse: torch.Tensor, code: torch.Tensor) -> torch.Tensor:
-        """coarse : (B, 1, D, H, W) float occupancy; code : (B, 8) or a (B, 8, D, H, W) field.
+    def backbone(self, coarse: torch.Tensor, code: torch.Tensor, level: int | None = None
+                 ) -> torch.Tensor:
+        """coarse : (B, 1, D, H, W) float occupancy; code : (B, 8) or a (B, 8, D, H, W) field;
+        level : the level of the input's first H row above the shape's ground (its lowest
+        occupied row), which a generator with a height input (``height_period``) needs and
+        any other ignores.
 
         Returns features (B, C, D - 2b, H - 2b, W - 2b), b = ``backbone_halo``.
         """
         x = coarse
+        if self.cfg.height_period:
+            if level is None:
+                raise ValueError("this generator has a height input: pass the level of the "
+                                 "input's first row above the shape's ground (level)")
+            b, _, d, h, w = coarse.shape
+            feats = height_features(level, h, self.cfg.height_period, coarse.device)
+            x = torch.cat([coarse, feats.to(coarse.dtype).expand(b, -1, d, h, w)], dim=1)
+            x = x.contiguous(memory_format=torch.channels_last_3d)
         n_back = len(self.backbone_layers)
         for layer, p in zip(self.backbone_layers, self.plan[:n_back], strict=True):
             x = F.leaky_relu(layer(x, code, 1, p.offset), LEAK, inplace=True)

@@ -42,9 +42,11 @@ class GeometryGenerator(ValidGenerator):
         super().__init__(cfg, out_channels=1, half_output=half_output)
 
     def forward(self, coarse: torch.Tensor, code: torch.Tensor,
-                outputs: tuple[str, ...] | None = None) -> dict[str, torch.Tensor]:
-        """``outputs``: the ones to compute (default all; inference needs only "fine")."""
+                outputs: tuple[str, ...] | None = None, level: int | None = None
+                ) -> dict[str, torch.Tensor]:
+        """``outputs``: the ones to compute (default all; inference needs only "fine");
+        ``level``: the input's first row above the ground (``ValidGenerator.backbone``)."""
         self.check_input(coarse)
-        out = self.head(self.backbone(coarse, code), self.head_code(code), outputs)
+        out = self.head(self.backbone(coarse, code, level), self.head_code(code), outputs)
         return {k: v * output_mask(coarse, self.halo, self.tap_scale[k]).to(v.dtype)
                 for k, v in out.items()}

@@ -20,8 +20,10 @@ class TextureGenerator(ValidGenerator):
         super().__init__(cfg, out_channels=3, half_output=False)
 
     def forward(
-        self, coarse: torch.Tensor, geometry_code: torch.Tensor, texture_code: torch.Tensor
+        self, coarse: torch.Tensor, geometry_code: torch.Tensor, texture_code: torch.Tensor,
+        level: int | None = None,
     ) -> dict[str, torch.Tensor]:
+        """``level``: the input's first row above the ground (``backbone``)."""
         self.check_input(coarse)
-        feat = self.backbone(coarse, geometry_code.detach())
+        feat = self.backbone(coarse, geometry_code.detach(), level)
         return self.head(feat, self.head_code(texture_code))

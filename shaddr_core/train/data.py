@@ -24,6 +24,7 @@ from shaddr_core.voxels import (
     crop_box,
     downsample_max,
     gaussian_smooth,
+    ground_row,
     surface_voxels,
 )
 
@@ -156,6 +157,8 @@ class Crop:
     """One training sample (batch of one), as tensors on the training device.
 
     coarse : (1, 1, n0 + 2h, ...) float, the generator input
+    level : the level of ``coarse``'s first row above its shape's ground (``ground_row``):
+        the generators' height input
     coarse_box : (n0, n1, n2) bool numpy, the crop itself (for image masks)
     mask_fine, mask_half : (1, 1, o0, ...) float, discriminator masks at K and K/2
     style : (1,) long; for a style crop also target_fine (1, 1, 8n0, ...), target_half
@@ -165,6 +168,7 @@ class Crop:
     """
 
     coarse: torch.Tensor
+    level: int
     coarse_box: np.ndarray
     mask_fine: torch.Tensor
     mask_half: torch.Tensor
@@ -281,9 +285,12 @@ class CropSampler:
             out.append(self._tensor(m)[None, None])
         return out[0], out[1]
 
-    def _crop(self, box: np.ndarray, padded: np.ndarray) -> Crop:
+    def _crop(self, box: np.ndarray, padded: np.ndarray, level: int) -> Crop:
+        """A crop from its coarse box, the same padded by the halo, and the level of the
+        box's first row above the ground."""
         mask_fine, mask_half = self._masks(box)
-        return Crop(self._tensor(padded)[None, None], box, mask_fine, mask_half)
+        return Crop(self._tensor(padded)[None, None], level - self.halo, box, mask_fine,
+                    mask_half)
 
     def _coarse(self, coarse: np.ndarray, lo: np.ndarray, hi: np.ndarray
                 ) -> tuple[np.ndarray, np.ndarray]:
@@ -302,7 +309,7 @@ class CropSampler:
             index = int(self.rng.integers(len(self.contents)))
         coarse = self.contents[index]
         lo, hi = self._box(coarse, self._content_surface[index])
-        return self._crop(*self._coarse(coarse, lo, hi))
+        return self._crop(*self._coarse(coarse, lo, hi), int(lo[1]) - ground_row(coarse))
 
     def random_style(self, other_than: int | None = None) -> int:
         """A random style index; with ``other_than``, any style but that one."""
@@ -326,7 +333,7 @@ class CropSampler:
         if self.augment:
             arrays = orient(arrays, *self._orientation())
         box, padded, fine, half, colors = arrays
-        crop = self._crop(box, padded)
+        crop = self._crop(box, padded, int(lo[1]) - ground_row(s.coarse))  # turns keep y
         crop.style = torch.tensor([index], device=self.device)
         crop.target_fine = self._tensor(fine)[None, None]
         crop.target_half = self._tensor(half)[None, None]

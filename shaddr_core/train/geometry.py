@@ -66,7 +66,7 @@ class GeometryPhase(Phase):
 
     def _fake(self, model: nn.Module, crop: Crop, style: torch.Tensor) -> dict[str, torch.Tensor]:
         with self.autocast():
-            return model(crop.coarse, style)
+            return model(crop.coarse, style, level=crop.level)
 
     def _d_step(self, real: Crop, fake_in: Crop, other: Crop | None = None) -> float:
         with torch.no_grad():
@@ -150,8 +150,10 @@ class GeometryPhase(Phase):
         losses["recon_half"] = sum(halves) / len(halves) if halves else float("nan")
         return losses
 
-    def preview_generate(self, coarse: torch.Tensor, style: int) -> tuple[torch.Tensor, None]:
-        """Fine occupancy of a whole padded coarse grid in one style (no colours yet)."""
+    def preview_generate(self, coarse: torch.Tensor, level: int, style: int
+                         ) -> tuple[torch.Tensor, None]:
+        """Fine occupancy of a whole padded coarse grid (its first row ``level`` rows above
+        the ground) in one style (no colours yet)."""
         with torch.no_grad(), self.autocast():
-            out = self.shipped(coarse, torch.tensor([style], device=self.device))
+            out = self.shipped(coarse, torch.tensor([style], device=self.device), level=level)
         return out["fine"].float(), None

@@ -26,12 +26,14 @@ class GeneratorWithCodes(nn.Module):
         self.generator = generator
         self.codes = codes
 
-    def forward(self, coarse: torch.Tensor, style: torch.Tensor, *extra: torch.Tensor):
-        """Geometry: ``(coarse, style)``; texture: ``(coarse, style, geometry_code)``."""
+    def forward(self, coarse: torch.Tensor, style: torch.Tensor, *extra: torch.Tensor,
+                level: int | None = None):
+        """Geometry: ``(coarse, style)``; texture: ``(coarse, style, geometry_code)``;
+        ``level``: the input's first row above the shape's ground, for a height input."""
         code = self.codes(style)
         if extra:
-            return self.generator(coarse, extra[0], code)
-        return self.generator(coarse, code)
+            return self.generator(coarse, extra[0], code, level=level)
+        return self.generator(coarse, code, level=level)
 
 
 @contextlib.contextmanager

@@ -297,6 +297,23 @@ CPU_MULTI_RECON_ABX8_EMA_SINGLE = replace(
     multiresolution=False,
 )
 
+CPU_MULTI_RECON_ABX8_EMA_HEIGHT = replace(
+    CPU_MULTI_RECON_ABX8_EMA,
+    # ``cpu-multi-recon-abx8-ema`` whose geometry backbone also sees each row's height in
+    # floors of 3 coarse rows (the building storey) and the ground row, which occupancy alone
+    # cannot tell a wall cell (checkpoints/README.md, sessions 8 and 19). ``--init`` from a
+    # run without it starts with the new input's weights at zero: the same outputs.
+    name="cpu-multi-recon-abx8-ema-height",
+    geometry=replace(_CPU_GEOMETRY, height_period=3),
+)
+
+CPU_MULTI_RECON_ABX8_EMA_HEIGHT_SINGLE = replace(
+    CPU_MULTI_RECON_ABX8_EMA_HEIGHT,
+    # The single-resolution ablation of ``cpu-multi-recon-abx8-ema-height``.
+    name="cpu-multi-recon-abx8-ema-height-single",
+    multiresolution=False,
+)
+
 _SMOKE_GENERATOR = GeneratorConfig(
     backbone_channels=(8,), dilations=(1,), head_channels=((8, 8), (8, 8), (4, 4))
 )
@@ -330,7 +347,8 @@ PRESETS: dict[str, TrainPreset] = {
                         CPU_MULTI_RECON_NEG, CPU_MULTI_RECON_SINGLE, CPU_MULTI_RECON_AB,
                         CPU_MULTI_RECON_AB_SINGLE, CPU_MULTI_RECON_ABX4,
                         CPU_MULTI_RECON_ABX4_SINGLE, CPU_MULTI_RECON_ABX8_EMA,
-                        CPU_MULTI_RECON_ABX8_EMA_SINGLE, SMOKE)}
+                        CPU_MULTI_RECON_ABX8_EMA_SINGLE, CPU_MULTI_RECON_ABX8_EMA_HEIGHT,
+                        CPU_MULTI_RECON_ABX8_EMA_HEIGHT_SINGLE, SMOKE)}
 
 
 def get_preset(name: str, **overrides) -> TrainPreset:

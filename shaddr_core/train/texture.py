@@ -88,14 +88,17 @@ class TexturePhase(Phase):
     def halo(self) -> int:
         return max(self.geometry.halo, self.generator.halo)
 
-    def _generate(self, model: nn.Module, coarse: torch.Tensor, style: torch.Tensor
-                  ) -> tuple[torch.Tensor, torch.Tensor]:
-        """Frozen geometry (B, 1, ...) and generated colours (B, 3, ...) of a padded crop."""
+    def _generate(self, model: nn.Module, coarse: torch.Tensor, level: int,
+                  style: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        """Frozen geometry (B, 1, ...) and generated colours (B, 3, ...) of a padded crop whose
+        first row is ``level`` rows above the ground."""
         gcode = self.geometry_codes(style)
+        cut = self.halo - self.geometry.halo
         with self.autocast():
             with torch.no_grad():
-                geo = self.geometry(_inner(coarse, self.halo - self.geometry.halo), gcode)
-            rgb = model(_inner(coarse, self.halo - self.generator.halo), style, gcode)
+                geo = self.geometry(_inner(coarse, cut), gcode, level=level + cut)
+            own = self.halo - self.generator.halo
+            rgb = model(_inner(coarse, own), style, gcode, level=level + own)
         rgb = rgb[self.generator.output_name].float()
         if self.generator.output_name == "half":  # colours at K/2: each covers 2^3 voxels
             rgb = upsample2(rgb)
@@ -117,7 +120,7 @@ class TexturePhase(Phase):
 
     def _d_step(self, real: Crop, fake_in: Crop, real_masks: dict, fake_masks: dict) -> float:
         with torch.no_grad():
-            geo, rgb = self._generate(self.model, fake_in.coarse, real.style)
+            geo, rgb = self._generate(self.model, fake_in.coarse, fake_in.level, real.style)
         self.opt_d.zero_grad(set_to_none=True)
         with ddp.no_sync(self.dis_ddp):  # accumulate the real half locally
             loss_real = self._d_side(self._images(real.target_fine, real.colors), real.style,
@@ -129,7 +132,7 @@ class TexturePhase(Phase):
         return float((loss_real + loss_fake).detach())
 
     def _g_step(self, real: Crop, fake_in: Crop, fake_masks: dict) -> float:
-        geo, rgb = self._generate(self.model_ddp, fake_in.coarse, real.style)
+        geo, rgb = self._generate(self.model_ddp, fake_in.coarse, fake_in.level, real.style)
         images = self._images(geo, rgb)
         with frozen(self.dis), self.autocast():
             d = self.dis(images)  # plain module: no DDP sync for D
@@ -140,7 +143,7 @@ class TexturePhase(Phase):
         return float(loss.detach())
 
     def _recon_step(self, crop: Crop) -> float:
-        geo, rgb = self._generate(self.model_ddp, crop.coarse, crop.style)
+        geo, rgb = self._generate(self.model_ddp, crop.coarse, crop.level, crop.style)
         loss = crop.coarse.new_zeros(())
         for v in self.views:
             target = render(crop.target_fine, crop.colors, v).rgb
@@ -162,8 +165,10 @@ class TexturePhase(Phase):
                               for _ in range(n)) / n
         return losses
 
-    def preview_generate(self, coarse: torch.Tensor, style: int
+    def preview_generate(self, coarse: torch.Tensor, level: int, style: int
                          ) -> tuple[torch.Tensor, torch.Tensor]:
-        """Fine occupancy and colours of a whole padded coarse grid in one style."""
+        """Fine occupancy and colours of a whole padded coarse grid (its first row ``level``
+        rows above the ground) in one style."""
         with torch.no_grad():
-            return self._generate(self.shipped, coarse, torch.tensor([style], device=self.device))
+            return self._generate(self.shipped, coarse, level,
+                                  torch.tensor([style], device=self.device))

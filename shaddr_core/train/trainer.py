@@ -46,7 +46,7 @@ from shaddr_core.train.monitor import LossLog, save_preview, view_image
 from shaddr_core.train.phase import Phase
 from shaddr_core.train.presets import TrainPreset
 from shaddr_core.train.texture import TexturePhase
-from shaddr_core.voxels import bounding_box, crop_box
+from shaddr_core.voxels import bounding_box, crop_box, ground_row
 
 log = logging.getLogger(__name__)
 
@@ -195,11 +195,11 @@ class _Run:
         cells = [row]
         for coarse in self.contents[: p.preview_shapes]:
             lo, hi = bounding_box(coarse)
-            block, _ = crop_box(coarse, lo - 1, hi + 1, pad=self.phase.halo)
+            block, offset = crop_box(coarse, lo - 1, hi + 1, pad=self.phase.halo)
             x = torch.from_numpy(block.astype(np.float32))[None, None].to(self.dist.device)
             row = []
             for s in styles:
-                geo, rgb = self.phase.preview_generate(x, s)
+                geo, rgb = self.phase.preview_generate(x, int(offset[1]) - ground_row(coarse), s)
                 geo, rgb = geo.cpu(), (rgb.cpu() if rgb is not None else None)
                 row.append(np.hstack([view_image(geo, rgb, v) for v in PREVIEW_VIEWS]))
             cells.append(row)
@@ -297,6 +297,11 @@ def _init_checkpoint(job: TrainJob, style_names: list[str], main: bool) -> dict:
     for phase, state in ckpt["phases"].items():
         want = {k: v.shape for k, v in builders[phase]().state_dict().items()}
         have = {k: v.shape for k, v in state["models"][f"{phase}_generator"].items()}
+        if _gains_input_channels(want, have):
+            _add_input_channels(state, phase, list(want), want[FIRST_CONV][1])
+            log.info("%s phase: a height input added to the generator's first conv (zero "
+                     "weights: the same outputs to start with)", phase)
+            have = want
         if want != have:
             raise CheckpointError(path, f"its {phase} generator's weights do not fit the "
                                         f"{preset.name} preset's networks")
@@ -311,6 +316,41 @@ def _init_checkpoint(job: TrainJob, style_names: list[str], main: bool) -> dict:
         if main and csv.is_file():
             shutil.copyfile(csv, job.out_dir / csv.name)
     return ckpt
+
+
+FIRST_CONV = "backbone_layers.0.conv.weight"
+"""The generator weight that a new input channel (``height_period``) widens."""
+
+
+def _gains_input_channels(want: dict, have: dict) -> bool:
+    """Whether generator weight shapes ``have`` become ``want`` by adding input channels to
+    the first conv alone (a run gaining a height input)."""
+    if want.keys() != have.keys() or FIRST_CONV not in want:
+        return False
+    same = all(want[k] == have[k] for k in want if k != FIRST_CONV)
+    w, h = want[FIRST_CONV], have[FIRST_CONV]
+    return same and w[1] > h[1] and (w[0], *w[2:]) == (h[0], *h[2:])
+
+
+def _add_input_channels(state: dict, phase: str, keys: list[str], channels: int) -> None:
+    """Zero-pad the first conv of a phase's generator to ``channels`` inputs, in its weights
+    (averaged and trained) and in the generator optimizer's moments; ``keys`` are the
+    generator's weight names in parameter order (the optimizer's first parameters)."""
+    def pad(w: torch.Tensor) -> torch.Tensor:
+        extra = w.new_zeros(w.shape[0], channels - w.shape[1], *w.shape[2:])
+        return torch.cat([w, extra], dim=1)
+
+    training = state["training"]
+    generators = [state["models"][f"{phase}_generator"]]
+    if training.get("trained"):
+        generators.append(training["trained"][f"{phase}_generator"])
+    for g in generators:
+        g[FIRST_CONV] = pad(g[FIRST_CONV])
+    if training.get("opt_g") is not None:
+        moments = training["opt_g"]["state"].get(keys.index(FIRST_CONV), {})
+        for name in ("exp_avg", "exp_avg_sq"):
+            if name in moments:
+                moments[name] = pad(moments[name])
 
 
 def upgrade_preset(ckpt: dict, preset: TrainPreset, path: Path) -> TrainPreset:
