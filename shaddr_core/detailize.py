@@ -113,11 +113,11 @@ class Detailizer:
                               else texture_codes.detach().float().to(self.device))
         self.style_names = list(style_names or [])
         self.halo = geometry.halo if texture is None else max(geometry.halo, texture.halo)
+        """Coarse voxels an output depends on in every direction (the receptive field)."""
         self.heights = any(net is not None and net.cfg.height_period
                            for net in (geometry, texture))
         """Whether a net sees each row's level above the ground (``height_period``): then
         moving the ground redoes the whole shape."""
-        """Coarse voxels an output depends on in every direction (the receptive field)."""
         if texture is None:
             self.color_factor = 8
         else:
