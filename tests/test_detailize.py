@@ -53,6 +53,18 @@ def _shape() -> np.ndarray:
     return coarse
 
 
+def _padded(coarse: np.ndarray, h: int) -> torch.Tensor:
+    """A whole coarse grid as a generator input, padded by the halo ``h``."""
+    return torch.from_numpy(np.pad(coarse, h).astype(np.float32))[None, None]
+
+
+def _assert_dense_colors(state, rgb: torch.Tensor, coarse: np.ndarray) -> None:
+    """``state``'s colours are a dense pass's ``rgb`` (3, K, K, K) inside the generator mask."""
+    mask = generator_mask(coarse, 8)
+    expected = np.round(np.clip(rgb.permute(1, 2, 3, 0).numpy(), 0, 1) * 255)[mask]
+    assert np.abs(state.colors[mask].astype(int) - expected).max() <= 1
+
+
 def _assert_same(a, b, f: int, atol: float) -> None:
     """Same occupancy, and the same colours wherever a colour is shown (occupied voxels)."""
     np.testing.assert_allclose(a.occupancy, b.occupancy, atol=atol, rtol=0)
@@ -67,15 +79,13 @@ def test_full_pass_equals_a_dense_pass_over_the_whole_grid():
     state = d.detailize(coarse, 1, 2)
     # the same networks on the whole grid padded by the halo, no cropping at all
     geometry, texture, gcodes, tcodes = _nets()
-    h = geometry.halo
-    x = torch.from_numpy(np.pad(coarse, h).astype(np.float32))[None, None]
+    x = _padded(coarse, geometry.halo)
     with torch.no_grad():
         occ = geometry(x, gcodes[1:2])["fine"][0, 0].numpy()
-        rgb = texture(x, gcodes[1:2], tcodes[2:3])["fine"][0].permute(1, 2, 3, 0).numpy()
+        rgb = texture(x, gcodes[1:2], tcodes[2:3])["fine"][0]
     np.testing.assert_allclose(state.occupancy, occ, atol=1e-5, rtol=0)
+    _assert_dense_colors(state, rgb, coarse)
     mask = generator_mask(coarse, 8)
-    expected = np.round(np.clip(rgb, 0, 1) * 255)[mask]
-    assert np.abs(state.colors[mask].astype(int) - expected).max() <= 1
     assert state.occupancy.shape == (8 * SIDE,) * 3 and state.occupancy.dtype == np.float32
     assert (state.occupancy[~mask] == 0).all()
     assert 0.05 < (state.occupancy > 0.4).mean() < 0.5  # the shape has a surface
@@ -124,21 +134,19 @@ def test_a_height_input_is_exact_in_full_and_incremental_passes_and_follows_the_
     assert texture.halo > geometry.halo
     with torch.no_grad():
         h = geometry.halo
-        x = torch.from_numpy(np.pad(coarse, h).astype(np.float32))[None, None]
+        x = _padded(coarse, h)
         occ = geometry(x, gcodes[1:2], level=-h)["fine"][0, 0].numpy()
         # the level changes the features (an untrained head hardly passes them on)
         features = [geometry.backbone(x, gcodes[1:2], lv) for lv in (-h, 1 - h)]
         h = texture.halo
-        x = torch.from_numpy(np.pad(coarse, h).astype(np.float32))[None, None]
-        rgb = texture(x, gcodes[1:2], tcodes[1:2], level=-h)["fine"][0].permute(1, 2, 3, 0)
+        x = _padded(coarse, h)
+        rgb = texture(x, gcodes[1:2], tcodes[1:2], level=-h)["fine"][0]
         for net, codes in ((geometry, (gcodes[1:2],)), (texture, (gcodes[1:2], tcodes[1:2]))):
             with pytest.raises(ValueError, match="height input"):
                 net(x, *codes)
     np.testing.assert_allclose(state.occupancy, occ, atol=1e-5, rtol=0)
     assert (features[0] - features[1]).abs().max() > 0.5 * features[0].abs().max()
-    mask = generator_mask(coarse, 8)
-    expected = np.round(np.clip(rgb.numpy(), 0, 1) * 255)[mask]
-    assert np.abs(state.colors[mask].astype(int) - expected).max() <= 1
+    _assert_dense_colors(state, rgb, coarse)
     edited = coarse.copy()
     edited[7, 5:8, 3:6] = True
     _assert_same(d.update(d.detailize(coarse, 1, 1), edited), d.detailize(edited, 1, 1), 1,
