@@ -660,6 +660,18 @@ def test_init_from_a_model_file_brings_its_generators_with_new_discriminators(
     resumed = load_checkpoint(run / "checkpoint.pt")["phases"]["texture"]
     assert resumed["step"] == 4 and resumed["training"]["discriminators"] is not None
 
+    # with every phase at its target already, the new run holds the state it starts from
+    as_is = tmp_path / "as-is"
+    train(TrainJob(get_category("building"), preset, "all", as_is, data / "content",
+                   data / "styles", steps=2, init=shipped))
+    copied = load_checkpoint(as_is / "checkpoint.pt")
+    assert {k: v["step"] for k, v in copied["phases"].items()} == {"geometry": 4, "texture": 2}
+    assert _all_tensors_equal(copied["phases"]["geometry"], trained["phases"]["geometry"])
+    assert load_model(as_is / "model.pt").texture is not None
+    train(TrainJob(get_category("building"), preset, "texture", as_is, data / "content",
+                   data / "styles", steps=3, resume=True))
+    assert load_checkpoint(as_is / "checkpoint.pt")["phases"]["texture"]["step"] == 3
+
     # a folder with the model file alone (the shipped ablation): both generators
     bare = tmp_path / "bare"
     bare.mkdir()

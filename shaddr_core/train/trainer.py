@@ -451,7 +451,13 @@ def _train(job: TrainJob, d: ddp.Dist) -> Path:
             log.info("%s phase: %d iterations, %.2f s/iteration", name, done,
                      (time.perf_counter() - t0) / max(1, done))
         ddp.barrier(d)
-    return job.out_dir / CHECKPOINT_NAME
+    path = job.out_dir / CHECKPOINT_NAME
+    if d.main and job.init is not None and not path.exists():
+        # every phase was at its target already: the new run holds the state it starts from
+        log.info("nothing to train: %s starts from %s as it is", job.out_dir, job.init)
+        atomic_save(ckpt, path)
+        atomic_save(model_from_checkpoint(ckpt), job.out_dir / MODEL_NAME)
+    return path
 
 
 def train_command(category: str, phase: str = "all", preset: str | None = None,
