@@ -19,7 +19,7 @@ from shaddr_core.nets import (
 )
 from shaddr_core.nets.discriminators import output_size
 from shaddr_core.nets.geometry import output_mask
-from shaddr_core.nets.layers import soft_clamp
+from shaddr_core.nets.layers import ONEDNN_MIN_SIZE, Conv3d, conv3d, soft_clamp
 from shaddr_core.train.presets import PRESETS
 
 TINY = GeneratorConfig(backbone_channels=(4, 6), dilations=(1, 2),
@@ -211,3 +211,78 @@ def test_output_convs_compute_eight_channels():
     t = TextureGenerator(TINY)
     assert g.outputs["to_fine"].out_channels == 8 and g.outputs["to_half"].out_channels == 8
     assert t.outputs["to_fine"].out_channels == 8 and "to_half" not in t.outputs
+
+
+NATIVE_CONV3D = ("aten::slow_conv3d_forward", "aten::slow_conv_dilated3d")
+
+
+def _conv_kernels(fn) -> set[str]:
+    """The convolution kernels (oneDNN or native) that ``fn()`` runs, forward and backward."""
+    with torch.profiler.profile(activities=[torch.profiler.ProfilerActivity.CPU]) as prof:
+        fn()
+    return {e.key for e in prof.key_averages()
+            if e.key in ("aten::mkldnn_convolution", *NATIVE_CONV3D)}
+
+
+@pytest.mark.skipif(not torch.backends.mkldnn.is_available(), reason="a torch without oneDNN")
+@pytest.mark.parametrize(("c_in", "side", "stride", "dilation"),
+                         [(8, 50, 1, 1), (16, 28, 1, 1), (8, 40, 2, 1), (8, 46, 1, 2)])
+def test_conv3d_takes_onednn_below_the_dispatch_size_and_matches(c_in, side, stride, dilation):
+    """The generators' few-channel layers at training-crop sizes (8 x 50^3 and the like) fall
+    under PyTorch's oneDNN size; conv3d pads them past it and gives F.conv3d's outputs and
+    gradients."""
+    x = torch.randn(1, c_in, side, side - 2, side + 3).requires_grad_(True)
+    assert c_in * side * (side - 2) <= ONEDNN_MIN_SIZE  # the case the padding is for
+    w = torch.randn(6, c_in, 3, 3, 3, requires_grad=True)
+    b = torch.randn(6, requires_grad=True)
+
+    def run(conv):
+        x.grad = w.grad = b.grad = None
+        y = conv(x, w, b, stride=stride, dilation=dilation)
+        (y * torch.linspace(-1, 1, y.numel()).reshape(y.shape)).sum().backward()
+        return y.detach(), x.grad.clone(), w.grad.clone(), b.grad.clone()
+
+    plain = run(torch.nn.functional.conv3d)
+    ours = run(conv3d)
+    for a, b_ in zip(plain, ours, strict=True):  # float rounding of sums over 10^5 terms
+        torch.testing.assert_close(b_, a, rtol=1e-4, atol=1e-5 * float(a.abs().max()))
+    native = NATIVE_CONV3D[dilation > 1]
+    assert _conv_kernels(lambda: run(torch.nn.functional.conv3d)) == {native}
+    assert _conv_kernels(lambda: run(conv3d)) == {"aten::mkldnn_convolution"}
+
+
+def test_conv3d_leaves_other_inputs_to_pytorch():
+    """Many channels, a batch, or a size already past the limit: plain F.conv3d, bit for bit."""
+    w64 = torch.randn(8, 64, 3, 3, 3)
+    w8 = torch.randn(8, 8, 3, 3, 3)
+    for x, w in [(torch.randn(1, 64, 12, 12, 12), w64), (torch.randn(2, 8, 30, 30, 30), w8),
+                 (torch.randn(1, 8, 60, 60, 60), w8), (torch.randn(1, 8, 8, 8, 8), w8)]:
+        assert torch.equal(conv3d(x, w), torch.nn.functional.conv3d(x, w))
+
+
+def test_conv3d_module_keeps_nn_conv3d_state():
+    """Model files written before conv3d load into the networks unchanged."""
+    ours = Conv3d(8, 4, 3, stride=2)
+    theirs = torch.nn.Conv3d(8, 4, 3, stride=2)
+    theirs.load_state_dict(ours.state_dict())
+    x = torch.randn(1, 8, 40, 40, 40)
+    torch.testing.assert_close(ours(x), theirs(x), rtol=1e-4, atol=1e-4)
+
+
+@pytest.mark.skipif(not torch.backends.mkldnn.is_available(), reason="a torch without oneDNN")
+def test_a_cpu_preset_training_crop_takes_no_native_few_channel_convolution():
+    """The ``cpu`` preset's generator and K discriminator on a training crop (6^3 coarse plus
+    the halo), forward and backward: every head convolution (4 to 16 input channels) runs in
+    oneDNN; PyTorch's own dispatch sends the 8-channel ones at 50^3 to its native path, 10x
+    slower. (The occupancy input, one channel at 16^3, would need padding to 1281 rows.)"""
+    preset = PRESETS["cpu"]
+    g = GeometryGenerator(preset.geometry)
+    dis = geometry_discriminator(preset.geometry_discriminator, 8)
+    x = _coarse((6 + 2 * g.halo,) * 3).float()
+    with torch.profiler.profile(activities=[torch.profiler.ProfilerActivity.CPU],
+                                record_shapes=True) as prof:
+        out = g(x, torch.zeros(1, 8))
+        dis(out["fine"]).mean().backward()
+    native = [e.input_shapes[0] for e in prof.key_averages(group_by_input_shape=True)
+              if e.key in NATIVE_CONV3D and 1 < e.input_shapes[0][1] <= 16]
+    assert out["fine"].shape[-1] == 48 and not native, native

@@ -30,7 +30,7 @@ from shaddr_core.train.checkpoint import (
 )
 from shaddr_core.train.data import CropSampler, orient, prepare_style, share, style_coarse
 from shaddr_core.train.presets import PRESETS, TrainPreset
-from shaddr_core.train.texture import upsample2
+from shaddr_core.train.texture import image_masks, upsample2
 from shaddr_core.train.trainer import load_contents, train_command
 from shaddr_core.voxels import downsample_max
 
@@ -731,6 +731,60 @@ def test_extra_adversarial_decides_whether_the_discriminators_see_the_extras(
     assert [extras for _, extras in calls] == [adversarial] + [True] * n
 
 
+def _two_pass_iteration(phase, sampler) -> None:
+    """One GAN iteration as it was before the D and the G step shared a generator pass: a
+    no-grad pass for the D step, a fresh one for the G step; the same crops in the same order
+    as ``phase.step``."""
+    real = sampler.style(sampler.random_style(), extras=phase.preset.extra_adversarial)
+    fake_in = sampler.content()
+    if phase.name == "geometry":
+        with torch.no_grad():
+            fake = phase._fake(phase.model, fake_in, real.style)
+        phase._d_step(real, fake_in, fake)
+        phase._g_step(real, fake_in, phase._fake(phase.model_ddp, fake_in, real.style))
+    else:
+        masks = image_masks(real, phase.views), image_masks(fake_in, phase.views)
+        with torch.no_grad():
+            geo, rgb = phase._generate(phase.model, fake_in.coarse, fake_in.level, real.style)
+        phase._d_step(real, geo, rgb, *masks)
+        geo, rgb = phase._generate(phase.model_ddp, fake_in.coarse, fake_in.level, real.style)
+        phase._g_step(real, geo, rgb, masks[1])
+    for _ in range(phase.preset.recon_steps_at(0)):
+        phase._recon_step(sampler.style(sampler.random_style()))
+
+
+@pytest.mark.parametrize("phase_name", ["geometry", "texture"])
+def test_the_d_and_the_g_step_share_one_generator_pass(phase_name, one_thread):
+    """The D step moves only D, so reusing its fake for the G step (one pass fewer) ends the
+    iteration with the weights that generating it again gives."""
+    from dataclasses import replace
+
+    from shaddr_core.train.ddp import Dist
+    from shaddr_core.train.geometry import GeometryPhase
+    from shaddr_core.train.texture import TexturePhase
+
+    preset = replace(PRESETS["smoke"], warmup_steps=0, bf16=False)
+    d, category = Dist(0, 1, torch.device("cpu")), get_category("building")
+    weights = []
+    for run in ("shared", "two passes"):
+        sampler, _ = _recording_sampler()
+        torch.manual_seed(0)
+        geometry = GeometryPhase(preset, category, 2, d)
+        with torch.no_grad():  # untrained, it fills nothing: no surface for colours to be on
+            geometry.generator.outputs["to_fine"].bias += 1.0
+        phase = geometry if phase_name == "geometry" else TexturePhase(
+            preset, category, 2, d, geometry.models_state())
+        sampler.halo = phase.halo
+        start = [t.detach().clone() for t in phase.model.parameters()]
+        for _ in range(2):
+            phase.step(0, sampler) if run == "shared" else _two_pass_iteration(phase, sampler)
+        weights.append([t.detach().clone() for t in phase.model.parameters()]
+                       + [t.detach().clone() for t in phase.dis.parameters()])
+    assert not all(torch.equal(a, b) for a, b in zip(start, weights[0], strict=False))
+    for a, b in zip(*weights, strict=True):
+        torch.testing.assert_close(a, b, rtol=1e-5, atol=1e-6)
+
+
 @pytest.mark.parametrize("half_recon", [False, True])
 def test_extra_half_recon_decides_whether_the_extras_train_the_half_output(half_recon,
                                                                            one_thread):
@@ -790,7 +844,10 @@ def _style_branch_gap(weight: float, steps: int) -> tuple[list[int], int, float]
     drawn = [index for index, _ in calls]
     own, other = sampler.style(0, extras=False), sampler.style(1, extras=False)
     for _ in range(steps):
-        phase._d_step(own, sampler.content(), other if weight else None)
+        fake_in = sampler.content()
+        with torch.no_grad():
+            fake = phase._fake(phase.model, fake_in, own.style)
+        phase._d_step(own, fake_in, fake, other if weight else None)
 
     def score(crop) -> float:
         with torch.no_grad():
@@ -829,7 +886,7 @@ def test_a_preset_can_replace_the_categorys_geometry_weights(one_thread):
         phase = GeometryPhase(preset, category, 2, Dist(0, 1, torch.device("cpu")))
         seen = []
         phase.update = lambda optimizer, loss: seen.append(float(loss.detach()))
-        phase._g_step(real, fake_in)
+        phase._g_step(real, fake_in, phase._fake(phase.model, fake_in, real.style))
         phase._recon_step(real)
         return seen[0], seen[1]
 

@@ -15,7 +15,7 @@ import torch
 import torch.nn.functional as F
 from torch import nn
 
-from shaddr_core.nets.layers import LEAK
+from shaddr_core.nets.layers import LEAK, Conv3d
 
 
 @dataclass(frozen=True)
@@ -53,7 +53,7 @@ class PatchDiscriminator(nn.Module):
 
     def __init__(self, cfg: DiscriminatorConfig, n_styles: int, dims: int, in_channels: int):
         super().__init__()
-        conv = nn.Conv3d if dims == 3 else nn.Conv2d
+        conv = Conv3d if dims == 3 else nn.Conv2d
         chans = cfg.channels()
         self.dims = dims
         self.convs = nn.ModuleList()

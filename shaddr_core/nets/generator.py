@@ -34,7 +34,7 @@ import torch
 import torch.nn.functional as F
 from torch import nn
 
-from shaddr_core.nets.layers import LEAK, BiasedConv, crop3d, soft_clamp
+from shaddr_core.nets.layers import LEAK, BiasedConv, Conv3d, crop3d, soft_clamp
 
 
 @dataclass(frozen=True)
@@ -138,9 +138,9 @@ class ValidGenerator(nn.Module):
         # Output convs by output name ("half" cannot be a module attribute name).
         self.outputs = nn.ModuleDict()
         if stages == 3:
-            self.outputs["to_fine"] = nn.Conv3d(cfg.head_channels[2][-1], cfg.out_width, 3)
+            self.outputs["to_fine"] = Conv3d(cfg.head_channels[2][-1], cfg.out_width, 3)
         if half_output:
-            self.outputs["to_half"] = nn.Conv3d(cfg.head_channels[1][-1], cfg.out_width, 3)
+            self.outputs["to_half"] = Conv3d(cfg.head_channels[1][-1], cfg.out_width, 3)
         self.output_name = "fine" if stages == 3 else "half"
         """The finest output: "fine" (x8) or, for a 2-stage head, "half" (x4)."""
         self._plan(head_scales, half_output)

@@ -1,4 +1,4 @@
-"""Building blocks shared by the generators: soft clamp, code bias, crops.
+"""Building blocks shared by the networks: convolutions, soft clamp, code bias, crops.
 
 Spatial bookkeeping is done in *fine units* (1/8 of a coarse voxel): a layer at scale ``s``
 (1 = coarse, 2, 4, 8 = fine) has voxels ``8 / s`` fine units wide, and its ``offset`` is where
@@ -26,6 +26,39 @@ def bf16_supported(device: torch.device) -> bool:
         return torch.cuda.is_bf16_supported()
     return bool(torch.backends.mkldnn.is_available()
                 and torch.ops.mkldnn._is_mkldnn_bf16_supported())
+
+
+ONEDNN_MIN_SIZE = 20480
+"""PyTorch's CPU dispatch gives a float32, batch-1 convolution with kernel sides of at most 3 to
+oneDNN only when N * C * D * H exceeds this; below it, its native path (unfold + matmul),
+which for the generators' 8- and 16-channel layers at 26-50 voxels a side is 3-10x slower
+(forward and backward, measured on an AVX2 CPU)."""
+
+
+def conv3d(x: torch.Tensor, weight: torch.Tensor, bias: torch.Tensor | None = None,
+           stride: int = 1, dilation: int = 1) -> torch.Tensor:
+    """``F.conv3d`` without padding, steered to oneDNN on CPU where PyTorch would take its slow
+    native path: a few-channel input (at most 16) is zero-padded along H just past
+    ``ONEDNN_MIN_SIZE`` (at most doubling it) and the extra output rows are cut off. The rows
+    kept read none of the padding, so only float rounding differs."""
+    n, c, d, h, _ = x.shape
+    need = ONEDNN_MIN_SIZE // max(1, n * c * d) + 1
+    if (x.device.type != "cpu" or x.dtype != torch.float32 or n != 1 or c > 16
+            or n * c * d * h > ONEDNN_MIN_SIZE or need > 2 * h or min(weight.shape[3:]) > 3
+            or not torch.backends.mkldnn.is_available() or not torch.backends.mkldnn.enabled):
+        return F.conv3d(x, weight, bias, stride=stride, dilation=dilation)
+    out_h = (h - dilation * (weight.shape[3] - 1) - 1) // stride + 1
+    y = F.conv3d(F.pad(x, (0, 0, 0, need - h)), weight, bias, stride=stride, dilation=dilation)
+    return y[:, :, :, :out_h]
+
+
+class Conv3d(nn.Conv3d):
+    """``nn.Conv3d`` through ``conv3d`` (the same parameters and state dict keys), for the
+    networks' convolutions: no padding, one stride and one dilation for all three dims."""
+
+    def _conv_forward(self, x: torch.Tensor, weight: torch.Tensor,
+                      bias: torch.Tensor | None) -> torch.Tensor:
+        return conv3d(x, weight, bias, stride=self.stride[0], dilation=self.dilation[0])
 
 
 def soft_clamp(x: torch.Tensor, slope: float = 0.002) -> torch.Tensor:
@@ -95,7 +128,7 @@ class BiasedConv(nn.Module):
         if up:
             self.conv: nn.Module = nn.ConvTranspose3d(c_in, c_out, 4, stride=2, padding=3)
         else:
-            self.conv = nn.Conv3d(c_in, c_out, 3, dilation=dilation)
+            self.conv = Conv3d(c_in, c_out, 3, dilation=dilation)
         self.dilation = dilation
         self.code = nn.Linear(CODE_DIM, c_out, bias=False) if coded else None
         if self.code is not None:
@@ -112,7 +145,7 @@ class BiasedConv(nn.Module):
     def _conv(self, x: torch.Tensor, bias: torch.Tensor) -> torch.Tensor:
         if self.up:
             return F.conv_transpose3d(x, self.conv.weight, bias, stride=2, padding=3)
-        return F.conv3d(x, self.conv.weight, bias, dilation=self.dilation)
+        return conv3d(x, self.conv.weight, bias, dilation=self.dilation)
 
     def forward(
         self, x: torch.Tensor, code: torch.Tensor | None, scale: int, offset: int

@@ -4,10 +4,11 @@
 
 One iteration: a discriminator step (a style crop as real, a content crop detailized in that
 style as fake; with ``style_negatives``, also another style's crop as fake for the first
-style's branch), a generator step (masked LSGAN: K + gamma * K/2, each global + alpha * style),
-then reconstruction steps (a style's own coarse crop and code must give back its smoothed
-fine and half targets, weight beta). Warm-up iterations do reconstruction only. alpha and
-beta are the category's unless the preset replaces them (``geometry_alpha``, ``geometry_beta``).
+style's branch), a generator step on the same fake (masked LSGAN: K + gamma * K/2, each
+global + alpha * style), then reconstruction steps (a style's own coarse crop and code must
+give back its smoothed fine and half targets, weight beta). Warm-up iterations do
+reconstruction only. alpha and beta are the category's unless the preset replaces them
+(``geometry_alpha``, ``geometry_beta``).
 """
 
 from __future__ import annotations
@@ -68,9 +69,9 @@ class GeometryPhase(Phase):
         with self.autocast():
             return model(crop.coarse, style, level=crop.level)
 
-    def _d_step(self, real: Crop, fake_in: Crop, other: Crop | None = None) -> float:
-        with torch.no_grad():
-            fake = self._fake(self.model, fake_in, real.style)
+    def _d_step(self, real: Crop, fake_in: Crop, fake: dict[str, torch.Tensor],
+                other: Crop | None = None) -> float:
+        """``fake``: the generator's outputs for ``fake_in`` in the style of ``real``, detached."""
         self.opt_d.zero_grad(set_to_none=True)
         with ddp.no_sync(self.dis_ddp):  # accumulate the real half locally
             with self.autocast():
@@ -108,8 +109,8 @@ class GeometryPhase(Phase):
             loss = loss + style_branch_loss(oh.float(), style, other.mask_half, 0.0)
         return loss
 
-    def _g_step(self, real: Crop, fake_in: Crop) -> float:
-        fake = self._fake(self.model_ddp, fake_in, real.style)
+    def _g_step(self, real: Crop, fake_in: Crop, fake: dict[str, torch.Tensor]) -> float:
+        """``fake``: the same outputs as the D step's, with their graph."""
         with frozen(self.dis), self.autocast():
             df, dh = self.dis(fake["fine"], fake.get("half"))  # plain module: no DDP sync
         loss = generator_gan_loss(df.float(), real.style, fake_in.mask_fine, self.alpha)
@@ -141,8 +142,12 @@ class GeometryPhase(Phase):
             if self.preset.style_negatives > 0:
                 other = sampler.style(sampler.random_style(other_than=int(real.style)),
                                       extras=self.preset.extra_adversarial)
-            losses["d"] = self._d_step(real, fake_in, other)
-            losses["g"] = self._g_step(real, fake_in)
+            # One generator pass for both steps: the D step moves only D, so the G step's
+            # fake would be the same tensor.
+            fake = self._fake(self.model_ddp, fake_in, real.style)
+            losses["d"] = self._d_step(real, fake_in, {k: v.detach() for k, v in fake.items()},
+                                       other)
+            losses["g"] = self._g_step(real, fake_in, fake)
         n = self.preset.recon_steps_at(step)
         recon = [self._recon_step(sampler.style(sampler.random_style())) for _ in range(n)]
         halves = [r[1] for r in recon if not math.isnan(r[1])]

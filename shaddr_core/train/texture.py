@@ -3,8 +3,9 @@
 The geometry generator and its codes are frozen; a sample's geometry and texture codes come
 from the same style index. Generated colours are seen only through the differentiable
 renderer: each view's first-hit image (RGB + alpha) of the generated geometry. One iteration:
-a discriminator step over all views, a generator step (sum over views of global + alpha *
-style), then reconstruction steps (the rendered views of a style's own crop, weight beta).
+a discriminator step over all views, a generator step on the same generated crop (sum over
+views of global + alpha * style), then reconstruction steps (the rendered views of a style's
+own crop, weight beta).
 """
 
 from __future__ import annotations
@@ -118,9 +119,9 @@ class TexturePhase(Phase):
             d = self.dis_ddp(images)
         return sum(discriminator_loss(d[v].float(), style, masks[v], real) for v in self.views)
 
-    def _d_step(self, real: Crop, fake_in: Crop, real_masks: dict, fake_masks: dict) -> float:
-        with torch.no_grad():
-            geo, rgb = self._generate(self.model, fake_in.coarse, fake_in.level, real.style)
+    def _d_step(self, real: Crop, geo: torch.Tensor, rgb: torch.Tensor, real_masks: dict,
+                fake_masks: dict) -> float:
+        """``geo``, ``rgb``: a content crop generated in the style of ``real``, detached."""
         self.opt_d.zero_grad(set_to_none=True)
         with ddp.no_sync(self.dis_ddp):  # accumulate the real half locally
             loss_real = self._d_side(self._images(real.target_fine, real.colors), real.style,
@@ -131,8 +132,9 @@ class TexturePhase(Phase):
         self.opt_d.step()
         return float((loss_real + loss_fake).detach())
 
-    def _g_step(self, real: Crop, fake_in: Crop, fake_masks: dict) -> float:
-        geo, rgb = self._generate(self.model_ddp, fake_in.coarse, fake_in.level, real.style)
+    def _g_step(self, real: Crop, geo: torch.Tensor, rgb: torch.Tensor, fake_masks: dict
+                ) -> float:
+        """``geo``, ``rgb``: the same crop as the D step's, the colours with their graph."""
         images = self._images(geo, rgb)
         with frozen(self.dis), self.autocast():
             d = self.dis(images)  # plain module: no DDP sync for D
@@ -158,8 +160,11 @@ class TexturePhase(Phase):
         fake_in = sampler.content()
         real_masks = image_masks(real, self.views)
         fake_masks = image_masks(fake_in, self.views)
-        losses = {"d": self._d_step(real, fake_in, real_masks, fake_masks),
-                  "g": self._g_step(real, fake_in, fake_masks)}
+        # One generator pass for both steps: the D step moves only D (and the geometry is
+        # frozen), so the G step's crop would come out the same.
+        geo, rgb = self._generate(self.model_ddp, fake_in.coarse, fake_in.level, real.style)
+        losses = {"d": self._d_step(real, geo, rgb.detach(), real_masks, fake_masks),
+                  "g": self._g_step(real, geo, rgb, fake_masks)}
         n = self.preset.recon_steps_at(step)
         losses["recon"] = sum(self._recon_step(sampler.style(sampler.random_style()))
                               for _ in range(n)) / n
