@@ -401,6 +401,18 @@ def test_the_multi_exemplar_presets_change_nothing_but_the_exemplars():
     assert TrainPreset.from_dict(session8).extra_adversarial
 
 
+def test_the_wide_recipe_is_the_shipped_recipe_on_the_wide_backbone():
+    from dataclasses import replace
+
+    wide = PRESETS["cpu-wide-multi-recon-abx8-ema"]
+    assert wide.geometry == PRESETS["cpu-wide"].geometry
+    assert wide.geometry.dilations == (2, 2)
+    assert replace(wide, name="cpu-multi-recon-abx8-ema",
+                   geometry=PRESETS["cpu"].geometry) == PRESETS["cpu-multi-recon-abx8-ema"]
+    assert replace(PRESETS["cpu-wide-multi-recon-abx8-ema-single"],
+                   name=wide.name, multiresolution=True) == wide
+
+
 def _orientations(grid: np.ndarray) -> list[np.ndarray]:
     return [orient([grid], t, m)[0] for t in range(4) for m in (False, True)]
 

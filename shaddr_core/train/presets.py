@@ -314,6 +314,18 @@ CPU_MULTI_RECON_ABX8_EMA_HEIGHT_SINGLE = replace(
     multiresolution=False,
 )
 
+CPU_WIDE_MULTI_RECON_ABX8_EMA = replace(
+    CPU_MULTI_RECON_ABX8_EMA,
+    name="cpu-wide-multi-recon-abx8-ema",
+    geometry=CPU_WIDE.geometry,
+)
+
+CPU_WIDE_MULTI_RECON_ABX8_EMA_SINGLE = replace(
+    CPU_WIDE_MULTI_RECON_ABX8_EMA,
+    name="cpu-wide-multi-recon-abx8-ema-single",
+    multiresolution=False,
+)
+
 _SMOKE_GENERATOR = GeneratorConfig(
     backbone_channels=(8,), dilations=(1,), head_channels=((8, 8), (8, 8), (4, 4))
 )
@@ -348,7 +360,8 @@ PRESETS: dict[str, TrainPreset] = {
                         CPU_MULTI_RECON_AB_SINGLE, CPU_MULTI_RECON_ABX4,
                         CPU_MULTI_RECON_ABX4_SINGLE, CPU_MULTI_RECON_ABX8_EMA,
                         CPU_MULTI_RECON_ABX8_EMA_SINGLE, CPU_MULTI_RECON_ABX8_EMA_HEIGHT,
-                        CPU_MULTI_RECON_ABX8_EMA_HEIGHT_SINGLE, SMOKE)}
+                        CPU_MULTI_RECON_ABX8_EMA_HEIGHT_SINGLE, CPU_WIDE_MULTI_RECON_ABX8_EMA,
+                        CPU_WIDE_MULTI_RECON_ABX8_EMA_SINGLE, SMOKE)}
 
 
 def get_preset(name: str, **overrides) -> TrainPreset:
