@@ -8,6 +8,7 @@ import signal
 import subprocess
 import sys
 import time
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -150,8 +151,6 @@ def test_smoke_run_of_both_phases_reduces_reconstruction(data, tmp_path, one_thr
 
 
 def test_single_resolution_ablation_trains_without_the_half_output(data, tmp_path, one_thread):
-    from dataclasses import replace
-
     from shaddr_core.train.trainer import TrainJob, train
 
     preset = replace(PRESETS["smoke"], multiresolution=False, geometry_steps=6,
@@ -172,8 +171,6 @@ def test_single_resolution_ablation_trains_without_the_half_output(data, tmp_pat
 
 def test_resuming_with_a_changed_preset_continues_with_new_discriminators(data, tmp_path,
                                                                           one_thread, caplog):
-    from dataclasses import replace
-
     from shaddr_core.nets.discriminators import DiscriminatorConfig
     from shaddr_core.train.trainer import TrainJob, train
 
@@ -381,8 +378,6 @@ def test_extra_exemplars_are_train_massings_built_in_each_procedural_style(tmp_p
 
 
 def test_the_multi_exemplar_presets_change_nothing_but_the_exemplars():
-    from dataclasses import replace
-
     assert PRESETS["cpu-multi"].extra_exemplars == 2 and PRESETS["cpu"].extra_exemplars == 0
     assert replace(PRESETS["cpu-multi"], name="cpu", extra_exemplars=0) == PRESETS["cpu"]
     assert not PRESETS["cpu-multi-single"].multiresolution
@@ -402,8 +397,6 @@ def test_the_multi_exemplar_presets_change_nothing_but_the_exemplars():
 
 
 def test_the_wide_recipe_is_the_shipped_recipe_on_the_wide_backbone():
-    from dataclasses import replace
-
     wide = PRESETS["cpu-wide-multi-recon-abx8-ema"]
     assert wide.geometry == PRESETS["cpu-wide"].geometry
     assert wide.geometry.dilations == (2, 2)
@@ -547,8 +540,6 @@ def test_presets_round_trip_through_a_dict():
 
 def test_init_fine_tunes_a_run_under_a_preset_with_the_same_weight_shapes(data, tmp_path,
                                                                           one_thread):
-    from dataclasses import replace
-
     from shaddr_core.errors import ShaddrError
     from shaddr_core.train.trainer import TrainJob, train
 
@@ -584,8 +575,6 @@ def test_init_fine_tunes_a_run_under_a_preset_with_the_same_weight_shapes(data, 
 
 
 def test_init_adds_a_height_input_that_starts_from_the_same_outputs(data, tmp_path, one_thread):
-    from dataclasses import replace
-
     from shaddr_core.train.trainer import TrainJob, train
 
     cat = get_category("building")
@@ -635,7 +624,6 @@ def test_init_adds_a_height_input_that_starts_from_the_same_outputs(data, tmp_pa
 def test_init_from_a_model_file_brings_its_generators_with_new_discriminators(
         data, tmp_path, one_thread, caplog):
     import shutil
-    from dataclasses import replace
 
     from shaddr_core.train.checkpoint import NEW_TRAINING
     from shaddr_core.train.trainer import TrainJob, train
@@ -724,8 +712,6 @@ def _recording_sampler(alternatives: bool = False) -> tuple[CropSampler, list[tu
 @pytest.mark.parametrize("phase_name", ["geometry", "texture"])
 def test_extra_adversarial_decides_whether_the_discriminators_see_the_extras(
         phase_name, adversarial, one_thread):
-    from dataclasses import replace
-
     from shaddr_core.train.ddp import Dist
     from shaddr_core.train.geometry import GeometryPhase
     from shaddr_core.train.texture import TexturePhase
@@ -769,7 +755,6 @@ def _two_pass_iteration(phase, sampler) -> None:
 def test_the_d_and_the_g_step_share_one_generator_pass(phase_name, one_thread):
     """The D step moves only D, so reusing its fake for the G step (one pass fewer) ends the
     iteration with the weights that generating it again gives."""
-    from dataclasses import replace
 
     from shaddr_core.train.ddp import Dist
     from shaddr_core.train.geometry import GeometryPhase
@@ -800,8 +785,6 @@ def test_the_d_and_the_g_step_share_one_generator_pass(phase_name, one_thread):
 @pytest.mark.parametrize("half_recon", [False, True])
 def test_extra_half_recon_decides_whether_the_extras_train_the_half_output(half_recon,
                                                                            one_thread):
-    from dataclasses import replace
-
     from shaddr_core.train.ddp import Dist
     from shaddr_core.train.geometry import GeometryPhase
 
@@ -841,7 +824,6 @@ def _style_branch_gap(weight: float, steps: int) -> tuple[list[int], int, float]
     discriminator on style 0 (real) with style 1's crops as negatives (when weight > 0) and
     return the style indices drawn, the reconstruction steps and how much higher style 0's
     branch scores its own crop than style 1's."""
-    from dataclasses import replace
 
     from shaddr_core.losses import branches
     from shaddr_core.train.ddp import Dist
@@ -879,8 +861,6 @@ def test_style_negatives_teach_a_style_branch_to_reject_the_other_styles(one_thr
 
 
 def test_a_preset_can_replace_the_categorys_geometry_weights(one_thread):
-    from dataclasses import replace
-
     from shaddr_core.train.ddp import Dist
     from shaddr_core.train.geometry import GeometryPhase
 
@@ -935,8 +915,6 @@ def test_a_preset_can_replace_the_categorys_geometry_weights(one_thread):
 
 def test_a_moving_average_of_the_generator_is_what_the_model_file_gets(data, tmp_path,
                                                                         one_thread):
-    from dataclasses import replace
-
     from shaddr_core.train.ddp import Dist
     from shaddr_core.train.geometry import GeometryPhase
     from shaddr_core.train.trainer import TrainJob, train
@@ -974,7 +952,6 @@ def test_a_bf16_preset_trains_in_fp32_where_bf16_is_not_native(data, tmp_path, o
                                                                monkeypatch, caplog, native,
                                                                forced, expect):
     import json
-    from dataclasses import replace
 
     from shaddr_core.train import trainer
 
