@@ -40,9 +40,10 @@ from shaddr_core.categories import Category, get_category
 from shaddr_core.errors import CheckpointError, VoxelFileError
 from shaddr_core.formats.npz import load_coarse_npz, load_style
 from shaddr_core.procedural.catalog import STYLES
-from shaddr_core.render import THRESHOLD, render_views, views_for
+from shaddr_core.render import render_views, views_for
 from shaddr_core.shapes import StyleShape
 from shaddr_core.style_library import list_styles
+from shaddr_core.surface import LEVEL
 from shaddr_core.voxels import bounding_box, crop_box, surface_voxels, upsample_nearest
 
 log = logging.getLogger(__name__)
@@ -142,7 +143,7 @@ def model_method(category: str, checkpoint: Path, device: str | None,
 
     def run(coarse: np.ndarray, style: int) -> Output:
         state = detailizer.detailize(coarse, codes[style], codes[style])
-        return Output(state.occupancy > THRESHOLD,
+        return Output(state.occupancy > LEVEL,
                       upsample_nearest(state.colors, detailizer.color_factor))
 
     return run

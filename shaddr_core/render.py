@@ -21,8 +21,7 @@ from typing import NamedTuple
 
 import torch
 
-THRESHOLD = 0.4
-"""Occupancy above which a voxel is solid (the marching-cubes level too)."""
+from shaddr_core.surface import LEVEL
 
 # view -> ((axis, flipped) for depth, rows, columns); axes 0, 1, 2 = x, y, z
 _VIEWS: dict[str, tuple[tuple[int, bool], tuple[int, bool], tuple[int, bool]]] = {
@@ -62,7 +61,7 @@ class Rendered(NamedTuple):
 
 
 def render(
-    geometry: torch.Tensor, colors: torch.Tensor | None, view: str, threshold: float = THRESHOLD
+    geometry: torch.Tensor, colors: torch.Tensor | None, view: str, threshold: float = LEVEL
 ) -> Rendered:
     """Render one view of a voxel grid.
 

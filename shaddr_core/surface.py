@@ -32,7 +32,8 @@ from shaddr_core.voxels import upsample_nearest
 log = logging.getLogger(__name__)
 
 LEVEL = 0.4
-"""The paper's iso level on the generator's occupancy."""
+"""The paper's iso level on the generator's occupancy: the mesh surface, and the level above
+which a voxel counts as solid wherever occupancy is thresholded (rendering, evaluation)."""
 TIE = 1e-3
 """Samples closer than this to the level are moved to ``level +- TIE``."""
 BLOCK = 32
