@@ -81,7 +81,7 @@ def _add_train(sub) -> None:
 
         ckpt = train_command(args.category, args.phase, args.preset, args.steps, args.out,
                              args.resume, args.device, args.data, args.styles, args.precision,
-                             args.init)
+                             args.init, args.set)
         print(f"checkpoint: {ckpt}")
 
     p = sub.add_parser("train", help="train the geometry, then the texture generator")
@@ -102,6 +102,11 @@ def _add_train(sub) -> None:
                         "e.g. cpu -> cpu-wide; or from a model file (generators only, new "
                         "discriminators and optimizers), e.g. checkpoints/building/ablation; "
                         "a folder's model.pt adds the phases its checkpoint.pt lacks")
+    p.add_argument("--set", action="append", default=[], metavar="FIELD=VALUE",
+                   help="replace one field of the preset, a Python literal, e.g. "
+                        "geometry_beta=40 or geometry.dilations=(2,2) (repeatable; stored in "
+                        "the checkpoint, so --resume without --preset keeps it; with "
+                        "--resume or --init, name the run's --preset too)")
     p.add_argument("--device", choices=("cpu", "cuda"), default="cpu")
     p.add_argument("--data", type=Path, default=None,
                    help="content shapes folder (default: what `prepare` writes)")

@@ -30,7 +30,7 @@ from shaddr_core.train.checkpoint import (
     remove_stale_temporaries,
 )
 from shaddr_core.train.data import CropSampler, orient, prepare_style, share, style_coarse
-from shaddr_core.train.presets import PRESETS, TrainPreset
+from shaddr_core.train.presets import PRESETS, TrainPreset, override_preset
 from shaddr_core.train.texture import image_masks, upsample2
 from shaddr_core.train.trainer import load_contents, train_command
 from shaddr_core.voxels import downsample_max
@@ -507,6 +507,41 @@ def test_missing_data_is_a_clear_error(data, tmp_path, capsys):
                      str(data / "styles"), "--out", str(tmp_path / "o")])
     err = capsys.readouterr().err
     assert code == 1 and err.count("\n") == 1 and "prepare" in err
+
+
+def test_override_preset_replaces_fields_and_names_bad_ones():
+    cpu = PRESETS["cpu"]
+    p = override_preset(cpu, ["geometry_beta=40", "warmup_steps=0", "geometry.dilations=(2, 2)",
+                              "geometry.head_channels=[[64, 32], [32, 16], [16, 8]]"])
+    assert p.geometry_beta == 40.0 and isinstance(p.geometry_beta, float)
+    assert p.warmup_steps == 0 and p.name == "cpu"
+    assert p.geometry.dilations == (2, 2) and p.geometry.head_channels[2] == (16, 8)
+    assert p.texture == cpu.texture and p.lr == cpu.lr
+    assert TrainPreset.from_dict(p.to_dict()) == p  # what the checkpoint stores
+    for bad, match in (("nope=1", "no such preset field"), ("warmup_steps=1.5", "expected int"),
+                       ("augment=1", "expected bool"), ("lr", "FIELD=VALUE"),
+                       ("geometry=1", "one of its fields"), ("geometry.nope=1", "no field"),
+                       ("geometry.dilations=(2,)", "equal length"), ("ema=x", "literal")):
+        with pytest.raises(ValueError, match=match):
+            override_preset(cpu, [bad])
+
+
+def test_train_set_is_stored_in_the_run_and_kept_on_resume(data, tmp_path, one_thread, capsys):
+    out = tmp_path / "run"
+    assert cli_main(_train_args(data, out, 3, "--phase", "geometry",
+                                "--set", "warmup_steps=1000")) == 0
+    assert load_checkpoint(out / "checkpoint.pt")["preset"]["warmup_steps"] == 1000
+    resume = [a for a in _train_args(data, out, 5, "--phase", "geometry", "--resume")
+              if a not in ("--preset", "smoke")]
+    assert cli_main(resume) == 0
+    rows = (out / "losses_geometry.csv").read_text().splitlines()
+    header = rows[0].split(",")
+    d = [r.split(",")[header.index("d")] for r in rows[1:]]
+    assert len(d) == 5 and all(v == "nan" for v in d)  # reconstruction alone, all 5 steps
+    capsys.readouterr()
+    code = cli_main(_train_args(data, tmp_path / "o", 1, "--set", "geometry.nope=1"))
+    err = capsys.readouterr().err
+    assert code == 1 and err.count("\n") == 1 and "geometry.nope" in err
 
 
 def test_resume_and_texture_need_a_checkpoint(data, tmp_path):

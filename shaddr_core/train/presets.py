@@ -7,7 +7,8 @@ preset may replace the geometry phase's two (``geometry_alpha``, ``geometry_beta
 
 from __future__ import annotations
 
-from dataclasses import asdict, dataclass, field, replace
+import ast
+from dataclasses import asdict, dataclass, field, fields, is_dataclass, replace
 
 from shaddr_core.nets import DiscriminatorConfig, GeneratorConfig
 
@@ -372,3 +373,63 @@ def get_preset(name: str, **overrides) -> TrainPreset:
         raise ValueError(f"unknown preset {name!r}; known presets: "
                          f"{', '.join(sorted(PRESETS))}") from None
     return replace(preset, **overrides) if overrides else preset
+
+
+def _tuples(value: object) -> object:
+    """Lists (at any depth) as tuples, as the configs hold them."""
+    return tuple(_tuples(v) for v in value) if isinstance(value, list | tuple) else value
+
+
+_KINDS = {"int": int, "float": float, "bool": bool, "str": str, "tuple": tuple}
+
+
+def _parse_value(key: str, text: str, annotation: str) -> object:
+    """``text`` as a Python literal of the field's declared type (``annotation``, e.g.
+    "float | None"); an int may stand for a float."""
+    try:
+        value = _tuples(ast.literal_eval(text))
+    except (ValueError, SyntaxError):
+        raise ValueError(f"--set {key}: {text!r} is not a Python literal") from None
+    names = [a.strip() for a in annotation.split("|")]
+    if value is None and "None" in names:
+        return value
+    kind = _KINDS[names[0].split("[")[0]]
+    if kind is float and type(value) is int:
+        return float(value)
+    if type(value) is not kind:
+        raise ValueError(f"--set {key}: expected {annotation}, got {text!r}")
+    return value
+
+
+def override_preset(preset: TrainPreset, assignments: list[str]) -> TrainPreset:
+    """``preset`` with fields replaced by ``FIELD=VALUE`` assignments (``shaddr-core train
+    --set``): a top-level field (``geometry_beta=40``) or one of a network config
+    (``geometry.dilations=(2,2)``), the value a Python literal. The checkpoint stores the
+    result, so a run resumed without ``--preset`` keeps it."""
+    top = {f.name: f for f in fields(TrainPreset) if f.name != "name"}
+    for assignment in assignments:
+        key, sep, text = assignment.partition("=")
+        key = key.strip()
+        if not sep:
+            raise ValueError(f"--set {assignment!r}: expected FIELD=VALUE")
+        outer, _, inner = key.partition(".")
+        if outer not in top:
+            raise ValueError(f"--set {key}: no such preset field; known: {', '.join(sorted(top))}")
+        current = getattr(preset, outer)
+        if not inner:
+            if is_dataclass(current):
+                raise ValueError(f"--set {key}: set one of its fields, e.g. {key}."
+                                 f"{fields(current)[0].name}=...")
+            preset = replace(preset, **{outer: _parse_value(key, text, top[outer].type)})
+            continue
+        inners = {f.name: f for f in fields(current)} if is_dataclass(current) else {}
+        if inner not in inners:
+            raise ValueError(f"--set {key}: {outer} has no field {inner!r}"
+                             + (f"; known: {', '.join(sorted(inners))}" if inners else ""))
+        value = _parse_value(key, text, inners[inner].type)
+        try:
+            preset = replace(preset, **{outer: replace(current, **{inner: value})})
+        except (ValueError, TypeError) as exc:
+            raise ValueError(f"--set {key}: {exc}") from None
+    return preset
+

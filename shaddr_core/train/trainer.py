@@ -464,17 +464,19 @@ def train_command(category: str, phase: str = "all", preset: str | None = None,
                   steps: int | None = None, out: Path | None = None, resume: bool = False,
                   device: str = "cpu", data: Path | None = None,
                   styles: Path | None = None, precision: str | None = None,
-                  init: Path | None = None) -> Path:
+                  init: Path | None = None, overrides: list[str] | None = None) -> Path:
     """``shaddr-core train`` with its defaults: the ``cpu`` preset on CPU, ``paper`` on CUDA;
     data from ``paths.default_data_dir``; output in ``<user folder>/runs/<category>``;
-    ``precision`` "bf16" or "fp32" overrides the preset's."""
+    ``precision`` "bf16" or "fp32" overrides the preset's; ``overrides`` are ``--set``
+    assignments (``presets.override_preset``), which count as a preset given."""
     from shaddr_core import paths
     from shaddr_core.categories import get_category
-    from shaddr_core.train.presets import get_preset
+    from shaddr_core.train.presets import get_preset, override_preset
 
     try:
         cat = get_category(category)
-        chosen = get_preset(preset or ("paper" if device == "cuda" else "cpu"))
+        chosen = override_preset(get_preset(preset or ("paper" if device == "cuda" else "cpu")),
+                                 overrides or [])
     except ValueError as exc:
         raise ShaddrError(str(exc)) from None
     job = TrainJob(
@@ -487,7 +489,7 @@ def train_command(category: str, phase: str = "all", preset: str | None = None,
         steps=steps,
         resume=resume,
         device=device,
-        preset_given=preset is not None,
+        preset_given=preset is not None or bool(overrides),
         bf16=None if precision is None else precision == "bf16",
         init=Path(init) if init is not None else None,
     )
