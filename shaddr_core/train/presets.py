@@ -393,10 +393,10 @@ def _parse_value(key: str, text: str, annotation: str) -> object:
     names = [a.strip() for a in annotation.split("|")]
     if value is None and "None" in names:
         return value
-    kind = _KINDS[names[0].split("[")[0]]
+    kind = _KINDS.get(names[0].split("[")[0])
     if kind is float and type(value) is int:
         return float(value)
-    if type(value) is not kind:
+    if kind is not None and type(value) is not kind:
         raise ValueError(f"--set {key}: expected {annotation}, got {text!r}")
     return value
 
@@ -432,4 +432,3 @@ def override_preset(preset: TrainPreset, assignments: list[str]) -> TrainPreset:
         except (ValueError, TypeError) as exc:
             raise ValueError(f"--set {key}: {exc}") from None
     return preset
-
