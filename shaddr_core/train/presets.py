@@ -365,14 +365,14 @@ PRESETS: dict[str, TrainPreset] = {
                         CPU_WIDE_MULTI_RECON_ABX8_EMA_SINGLE, SMOKE)}
 
 
-def get_preset(name: str, **overrides) -> TrainPreset:
-    """A preset by name, with some fields replaced; unknown names list the known ones."""
+def get_preset(name: str) -> TrainPreset:
+    """A preset by name; unknown names list the known ones (``override_preset`` replaces
+    fields)."""
     try:
-        preset = PRESETS[name]
+        return PRESETS[name]
     except KeyError:
         raise ValueError(f"unknown preset {name!r}; known presets: "
                          f"{', '.join(sorted(PRESETS))}") from None
-    return replace(preset, **overrides) if overrides else preset
 
 
 def _tuples(value: object) -> object:
