@@ -53,7 +53,8 @@ METHODS = ("model", "ablation", "nearest", "ground_truth")
 METRICS = ("strict_iou", "loose_iou", "lp_iou", "lp_fscore", "div_iou", "div_fscore",
            "facade_lp_iou", "facade_detail", "gt_iou", "detail_precision", "detail_recall",
            "added_precision", "added_recall", "carved_precision", "carved_recall",
-           "texture_distance", "texture_nearest_own", "texture_error", "texture_contrast")
+           "style_precision", "style_recall", "texture_distance", "texture_nearest_own",
+           "texture_error", "texture_contrast")
 """The figures reported per method (means over its outputs)."""
 
 
@@ -229,11 +230,15 @@ def exemplar_scores(styles: list[StyleShape], models: dict[str, Method],
 def score_output(out: Output, coarse: np.ndarray, gt: Output, style: int,
                  bank: metrics.StylePatchBank, style_hists: np.ndarray, symmetric: bool,
                  settings: EvalSettings,
-                 patches: metrics.PatchScores | None = None) -> tuple[dict, metrics.PatchScores]:
+                 patches: metrics.PatchScores | None = None,
+                 others: tuple[np.ndarray, int] | None = None) -> tuple[dict,
+                                                                      metrics.PatchScores]:
     """All per-output figures of ``out`` (made in style index ``style``), and its patch scores.
 
     coarse : (k, k, k) bool input; gt : the ground truth; style_hists : (S, B)
     patches : the output's patch scores when already known (outputs with the same geometry)
+    others : how many of the other styles' truths fill each voxel, and how many there are
+        (``metrics.style_detail_scores``); None leaves the style figures out
     """
     if patches is None:
         patches = metrics.score_patches(out.occupancy, bank, settings.n_patches,
@@ -250,6 +255,9 @@ def score_output(out: Output, coarse: np.ndarray, gt: Output, style: int,
         "facade_lp_iou": metrics.lp_score(patches.facade_iou, metrics.FACADE_THRESHOLD),
         "facade_detail": metrics.facade_detail_score(patches),
         **paired,
+        **({} if others is None else dict(zip(
+            ("style_precision", "style_recall"),
+            metrics.style_detail_scores(out.occupancy, gt.occupancy, *others), strict=True))),
         "texture_distance": float(distances[style]),
         "texture_nearest_own": float(np.argmin(distances) == style),
         "texture_error": colors.error,
@@ -289,15 +297,19 @@ def run_evaluation(category: Category, shapes: list[EvalShape], styles: list[Sty
         nearest_patches = None  # the same geometry in every style: scored once
         mine: dict[str, list[dict]] = {}
         counts: dict[str, list[tuple[np.ndarray, np.ndarray]]] = {}
+        truths = [shape.ground_truth(style.name) for style in styles]
+        filled = np.sum([g.occupancy for g in truths], axis=0, dtype=np.int16)
         for t, style in enumerate(styles):
-            gt = shape.ground_truth(style.name)
+            gt = truths[t]
+            others = (filled - gt.occupancy, len(styles) - 1) if len(styles) > 1 else None
             outputs = {method: make(shape.coarse, t) for method, make in models.items()}
             outputs["nearest"] = Output(plain, np.broadcast_to(means[t], (*plain.shape, 3)))
             outputs["ground_truth"] = truth = Output(gt.occupancy, gt.colors)
             for method, out in outputs.items():
                 known = nearest_patches if method == "nearest" else None
                 row, patches = score_output(out, shape.coarse, truth, t, bank,
-                                            style_hists, category.symmetric, settings, known)
+                                            style_hists, category.symmetric, settings, known,
+                                            others)
                 if method == "nearest":
                     nearest_patches = patches
                 row = {"method": method, "content": shape.index, "style": style.name, **row}

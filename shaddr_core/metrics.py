@@ -33,7 +33,9 @@ output's matches per style, subtract the mean count over the outputs; an output 
 its own style's count is strictly above every other style's.
 
 Paired with ground truth: IoU, and detail precision / recall, where detail voxels are those
-that differ from the nearest upsampling of the coarse input.
+that differ from the nearest upsampling of the coarse input. Much of that detail is fixed by
+the coarse grid whatever the style, so style precision / recall take as the reference the
+other styles' truths of the same massing instead (their majority).
 
 Texture: colour histograms of the visible pixels of rendered views, compared by total
 variation distance (0 = the same colour distribution, 1 = disjoint). Paired with the ground
@@ -645,6 +647,31 @@ def detail_scores(out: np.ndarray, gt: np.ndarray, coarse: np.ndarray) -> Detail
         carved_precision=_ratio(carved, n["out_carved"], 0.0),
         carved_recall=_ratio(carved, n["gt_carved"], 0.0),
     )
+
+
+def style_detail_scores(out: np.ndarray, gt: np.ndarray, others: np.ndarray,
+                        n_others: int) -> tuple[float, float]:
+    """Precision and recall of ``out`` on the detail that belongs to ``gt``'s style alone.
+
+    The reference is the majority of the same massing's truths in the other styles (a tie
+    counts as empty), so detail that the coarse grid fixes whatever the style (roof slopes,
+    storey lines) is left out; on ``detail_scores`` a truth in another style scores as
+    well as most models do.
+
+    out, gt : (K, K, K) bool; others : (K, K, K) how many of the other truths fill each voxel
+    n_others : how many truths ``others`` counts (>= 1)
+    returns : (precision, recall), each 0 when its denominator is empty
+    """
+    out, gt = _bool_grid(out, "out"), _bool_grid(gt, "gt")
+    _same_shape(out, gt, "style detail out, gt")
+    _same_shape(out, others, "style detail out, others")
+    if n_others < 1:
+        raise ValueError("style detail needs at least one other style's truth")
+    reference = np.asarray(others) * 2 > n_others
+    out_own, gt_own = out != reference, gt != reference
+    hits = np.count_nonzero(out_own & gt_own)  # both differ from a boolean: they agree
+    return (_ratio(hits, np.count_nonzero(out_own), 0.0),
+            _ratio(hits, np.count_nonzero(gt_own), 0.0))
 
 
 # ----- texture --------------------------------------------------------------------------------

@@ -77,7 +77,8 @@ def test_the_ground_truth_is_the_ceiling_and_a_perfect_model_reaches_it(result):
     gt = result["methods"]["ground_truth"]
     assert result["methods"]["model"] == gt
     for key in ("strict_iou", "loose_iou", "gt_iou", "detail_precision", "detail_recall",
-                "carved_precision", "carved_recall", "div_iou", "texture_nearest_own"):
+                "carved_precision", "carved_recall", "style_precision", "style_recall",
+                "div_iou", "texture_nearest_own"):
         assert gt[key] == 1.0, key
     assert gt["added_precision"] == gt["added_recall"] == 0.0  # grooves only: nothing added
     assert gt["texture_distance"] < 0.1  # the style's colours, in other proportions
@@ -100,6 +101,8 @@ def test_nearest_upsampling_keeps_the_input_and_adds_nothing(result):
 def test_swapped_styles_lose_diversity_and_texture(result):
     swapped = result["methods"]["ablation"]
     assert swapped["div_iou"] == 0.0 and swapped["texture_nearest_own"] == 0.0
+    assert swapped["style_precision"] == swapped["style_recall"] == 0.0  # the other's detail
+    assert swapped["detail_recall"] > 0.0  # which the plain detail figures still credit
     assert swapped["gt_iou"] < 1.0 and swapped["texture_distance"] > 0.5
     rows = [r for r in result["outputs"] if r["method"] == "ablation"]
     assert {(r["content"], r["style"]) for r in rows} == {(0, "a"), (0, "b"), (1, "a"), (1, "b")}

@@ -299,6 +299,29 @@ def test_detail_precision_and_recall_with_known_detail_sets():
     assert plain.iou == pytest.approx(60 / 68)
 
 
+def test_style_detail_scores_count_only_what_sets_the_style_apart():
+    gt = np.zeros((4, 4, 4), bool)
+    gt[:2] = True  # shared with every other style
+    gt[3, 0, 0] = gt[3, 0, 1] = True  # this style's own
+    others = np.zeros((4, 4, 4), np.int16)
+    others[:2] = 3  # all three other truths fill the shared half
+    others[2, 0, 0] = 2  # two of three fill a voxel that this style leaves empty
+    others[3, 3, 3] = 1  # one of three: not the majority
+    assert M.style_detail_scores(gt, gt, others, 3) == (1.0, 1.0)
+    reference = others * 2 > 3
+    assert M.style_detail_scores(reference, gt, others, 3) == (0.0, 0.0)  # the others' own
+    out = reference.copy()
+    out[3, 0, 0] = True  # one of the style's two voxels
+    out[1, 1, 1] = False  # a carve no truth has
+    assert M.style_detail_scores(out, gt, others, 3) == (pytest.approx(1 / 2),
+                                                         pytest.approx(1 / 3))
+    out[2, 0, 0] = False  # leaves out what the others have and this style lacks: a hit
+    assert M.style_detail_scores(out, gt, others, 3) == (pytest.approx(2 / 3),
+                                                         pytest.approx(2 / 3))
+    with pytest.raises(ValueError, match="other style"):
+        M.style_detail_scores(out, gt, others, 0)
+
+
 # ----- texture --------------------------------------------------------------------------------
 
 
