@@ -6,6 +6,8 @@ style that has a ground truth (the bundled styles of the procedural catalogue), 
 - ``model``: the trained Detailizer (``--checkpoint``, else the bundled model if there is one);
 - ``ablation``: a second checkpoint, e.g. the single-resolution "DECOR-GAN-up" (``--ablation``);
 - ``nearest``: the coarse input upsampled by nearest neighbour, in the style's mean colour;
+- ``wrong_style``: the content's massing built in the previous style (a control: a perfect
+  building in the wrong style shows which figures measure style and which only the massing);
 - ``ground_truth``: the content's massing built in the style (the ceiling).
 
 and each output is scored with ``metrics``: Strict- and Loose-IoU against the input; LP-IoU
@@ -48,7 +50,7 @@ from shaddr_core.voxels import bounding_box, crop_box, surface_voxels, upsample_
 
 log = logging.getLogger(__name__)
 
-METHODS = ("model", "ablation", "nearest", "ground_truth")
+METHODS = ("model", "ablation", "nearest", "wrong_style", "ground_truth")
 """Methods in the order they are reported."""
 METRICS = ("strict_iou", "loose_iou", "lp_iou", "lp_fscore", "div_iou", "div_fscore",
            "facade_lp_iou", "facade_detail", "gt_iou", "detail_precision", "detail_recall",
@@ -279,7 +281,8 @@ def run_evaluation(category: Category, shapes: list[EvalShape], styles: list[Sty
     category : grid sizes (``upsample``) and symmetry (which views are rendered)
     styles : the style shapes (fine occupancy and colours), style index = place in the list
     models : method name -> function (coarse, style index) -> Output; ``nearest`` and
-        ``ground_truth`` are always added
+        ``ground_truth`` are always added, and ``wrong_style`` (style t scored on the truth of
+        style t - 1) with two styles or more
     returns : {"methods": {method: {metric: mean}}, "outputs": one row of figures per output}
     """
     from tqdm import tqdm
@@ -294,7 +297,7 @@ def run_evaluation(category: Category, shapes: list[EvalShape], styles: list[Sty
                disable=not progress)
     for shape in shapes:
         plain = upsample_nearest(shape.coarse, category.upsample)
-        nearest_patches = None  # the same geometry in every style: scored once
+        known: dict[str | int, metrics.PatchScores] = {}  # geometry met again: "nearest", a truth
         mine: dict[str, list[dict]] = {}
         counts: dict[str, list[tuple[np.ndarray, np.ndarray]]] = {}
         truths = [shape.ground_truth(style.name) for style in styles]
@@ -305,13 +308,18 @@ def run_evaluation(category: Category, shapes: list[EvalShape], styles: list[Sty
             outputs = {method: make(shape.coarse, t) for method, make in models.items()}
             outputs["nearest"] = Output(plain, np.broadcast_to(means[t], (*plain.shape, 3)))
             outputs["ground_truth"] = truth = Output(gt.occupancy, gt.colors)
+            geometry = {"nearest": "nearest", "ground_truth": t}
+            if len(styles) > 1:
+                wrong = truths[t - 1]
+                outputs["wrong_style"] = Output(wrong.occupancy, wrong.colors)
+                geometry["wrong_style"] = (t - 1) % len(styles)
             for method, out in outputs.items():
-                known = nearest_patches if method == "nearest" else None
+                key = geometry.get(method)
                 row, patches = score_output(out, shape.coarse, truth, t, bank,
-                                            style_hists, category.symmetric, settings, known,
-                                            others)
-                if method == "nearest":
-                    nearest_patches = patches
+                                            style_hists, category.symmetric, settings,
+                                            known.get(key), others)
+                if key is not None:
+                    known[key] = patches
                 row = {"method": method, "content": shape.index, "style": style.name, **row}
                 rows.append(row)
                 mine.setdefault(method, []).append(row)
@@ -406,7 +414,7 @@ def format_table(result: dict) -> str:
     lines.append(f"{result['test_shapes']} test shapes x {len(result['styles'])} styles, "
                  f"{result['seconds']:.0f} s")
     for method, pairs in result.get("confusions", {}).items():
-        if pairs and method != "nearest":  # nearest: one geometry for every style
+        if pairs and method not in ("nearest", "wrong_style"):  # no style of their own
             lines.append(f"{method}: looks most like another style (Div-IoU): " + ", ".join(
                 f"{own} -> {like} x{n}" for own, like, n in pairs))
     exemplars = result.get("exemplars")

@@ -65,8 +65,9 @@ def result():
 
 
 def test_every_method_scores_every_shape_in_every_style(result):
-    assert list(result["methods"]) == ["model", "ablation", "nearest", "ground_truth"]
-    assert len(result["outputs"]) == 4 * 2 * 2
+    assert list(result["methods"]) == ["model", "ablation", "nearest", "wrong_style",
+                                       "ground_truth"]
+    assert len(result["outputs"]) == 5 * 2 * 2
     for figures in result["methods"].values():
         assert list(figures) == list(E.METRICS)
         assert all(0.0 <= v <= 1.0 for k, v in figures.items() if k != "texture_contrast")
@@ -114,14 +115,21 @@ def test_swapped_styles_lose_diversity_and_texture(result):
     assert result["confusions"]["model"] == result["confusions"]["ground_truth"] == []
 
 
+def test_the_wrong_style_control_is_the_previous_styles_truth(result):
+    # with two styles the previous one is the other: the swapped "ablation" of the fixture
+    assert result["methods"]["wrong_style"] == result["methods"]["ablation"]
+    assert result["confusions"]["wrong_style"] == result["confusions"]["ablation"]
+
+
 def test_format_table_shows_each_metric_for_each_method(result):
     table = E.format_table({**result, "test_shapes": 2, "styles": ["a", "b"], "seconds": 3.0})
     lines = table.splitlines()
-    assert lines[0].split() == ["metric", "model", "ablation", "nearest", "ground_truth"]
+    assert lines[0].split() == ["metric", "model", "ablation", "nearest", "wrong_style",
+                                "ground_truth"]
     assert [ln.split()[0] for ln in lines[1:-2]] == list(E.METRICS)
     recall = lines[1 + E.METRICS.index("detail_recall")].split()
-    assert recall[1:] == ["1.000", f"{result['methods']['ablation']['detail_recall']:.3f}",
-                          "0.000", "1.000"]
+    swapped = f"{result['methods']['ablation']['detail_recall']:.3f}"
+    assert recall[1:] == ["1.000", swapped, "0.000", swapped, "1.000"]
     assert "2 test shapes x 2 styles" in lines[-2]
     assert lines[-1].startswith("ablation: looks most like another style (Div-IoU): ")
     assert "a -> b x2" in lines[-1] and "b -> a x2" in lines[-1]
