@@ -14,7 +14,7 @@ from shaddr_core.categories import Category
 from shaddr_core.detailize import Detailizer
 from shaddr_core.errors import CheckpointError, VoxelFileError
 from shaddr_core.formats.npz import save_style
-from shaddr_core.metrics import edges
+from shaddr_core.metrics import detail_scores, edges
 from shaddr_core.nets import GeometryGenerator, TextureGenerator
 from shaddr_core.prepare import prepare
 from shaddr_core.shapes import StyleShape
@@ -24,7 +24,10 @@ from shaddr_core.train.presets import SMOKE
 from shaddr_core.voxels import upsample_nearest
 
 TINY = Category("tiny", coarse=4, n_styles=2)
-COLORS = {"a": ((200, 40, 40), (120, 20, 20)), "b": ((40, 40, 200), (230, 230, 230))}
+COLORS = {"a": ((200, 40, 40), (120, 20, 20)), "b": ((40, 40, 200), (230, 230, 230)),
+          "c": ((40, 160, 40), (20, 60, 20))}
+GROOVES = {"a": lambda x, y, z: y % 4 == 1, "b": lambda x, y, z: (x + z) % 4 == 1,
+           "c": lambda x, y, z: (x % 4 == 1) & (y % 8 < 4)}
 SETTINGS = E.EvalSettings(n_patches=150, n_facade=100, n_candidates=400, seed=0)
 
 
@@ -35,11 +38,10 @@ def _box(lo, hi, side: int = 4) -> np.ndarray:
 
 
 def _styled(coarse: np.ndarray, name: str) -> StyleShape:
-    """``coarse`` built in style "a" (horizontal grooves) or "b" (vertical grooves), the grooves
-    in the style's second colour."""
+    """``coarse`` built in style "a" (horizontal grooves), "b" (vertical grooves) or "c" (short
+    vertical grooves), the grooves in the style's second colour."""
     fine = upsample_nearest(coarse, 8)
-    x, y, z = np.indices(fine.shape)
-    groove = edges(fine) & (((x + z) % 4 == 1) if name == "b" else (y % 4 == 1))
+    groove = edges(fine) & GROOVES[name](*np.indices(fine.shape))
     colors = np.empty((*fine.shape, 3), np.uint8)
     colors[:] = COLORS[name][0]
     colors[np.roll(groove, 1, axis=0) | np.roll(groove, -1, axis=0)] = COLORS[name][1]
@@ -119,6 +121,22 @@ def test_the_wrong_style_control_is_the_previous_styles_truth(result):
     # with two styles the previous one is the other: the swapped "ablation" of the fixture
     assert result["methods"]["wrong_style"] == result["methods"]["ablation"]
     assert result["confusions"]["wrong_style"] == result["confusions"]["ablation"]
+
+
+def test_the_wrong_style_control_takes_the_previous_styles_truth():
+    names = ("a", "b", "c")
+    styles = [_styled(_box((1, 0, 1), (3, 3, 3)), n) for n in names]
+    coarse = _box((0, 0, 1), (3, 2, 3))
+    shape = E.EvalShape(0, coarse, lambda name: _styled(coarse, name))
+    result = E.run_evaluation(Category("tiny3", coarse=4, n_styles=3), [shape], styles, {},
+                              SETTINGS, progress=False)
+    rows = {r["style"]: r for r in result["outputs"] if r["method"] == "wrong_style"}
+    truth = {n: _styled(coarse, n).occupancy for n in names}
+    for t, name in enumerate(names):
+        previous, following = truth[names[t - 1]], truth[names[(t + 1) % 3]]
+        assert rows[name]["gt_iou"] == detail_scores(previous, truth[name], coarse).iou
+        assert rows[name]["gt_iou"] != detail_scores(following, truth[name], coarse).iou
+    assert result["methods"]["wrong_style"]["texture_nearest_own"] == 0.0
 
 
 def test_format_table_shows_each_metric_for_each_method(result):
