@@ -310,9 +310,10 @@ def run_evaluation(category: Category, shapes: list[EvalShape], styles: list[Sty
             outputs["ground_truth"] = truth = Output(gt.occupancy, gt.colors)
             geometry = {"nearest": "nearest", "ground_truth": t}
             if len(styles) > 1:
-                wrong = truths[t - 1]
-                outputs["wrong_style"] = Output(wrong.occupancy, wrong.colors)
-                geometry["wrong_style"] = (t - 1) % len(styles)
+                previous = (t - 1) % len(styles)
+                outputs["wrong_style"] = Output(truths[previous].occupancy,
+                                                truths[previous].colors)
+                geometry["wrong_style"] = previous
             for method, out in outputs.items():
                 key = geometry.get(method)
                 row, patches = score_output(out, shape.coarse, truth, t, bank,
