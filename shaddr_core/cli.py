@@ -224,18 +224,35 @@ def _add_evaluate(sub) -> None:
     def run(args: argparse.Namespace) -> None:
         import json
 
-        from shaddr_core.evaluate import EvalSettings, evaluate, format_table
+        from shaddr_core.evaluate import EvalSettings, evaluate, format_table, load_result
 
-        settings = EvalSettings(args.patches, args.patches, args.candidates, args.seed)
-        result = evaluate(args.category, args.checkpoint, args.ablation, args.content,
-                          args.limit, settings, args.device)
+        if args.saved is not None:
+            scoring = [f"--{k}" for k in ("checkpoint", "ablation", "content", "limit", "out")
+                       if getattr(args, k) is not None]
+            if scoring:
+                p.error(f"--from shows a saved result; {', '.join(scoring)} would score anew")
+            result = load_result(args.saved, args.category)
+        else:
+            settings = EvalSettings(args.patches, args.patches, args.candidates, args.seed)
+            result = evaluate(args.category, args.checkpoint, args.ablation, args.content,
+                              args.limit, settings, args.device)
         if args.out is not None:
             args.out.parent.mkdir(parents=True, exist_ok=True)
             args.out.write_text(json.dumps(result, indent=1))
         if args.json:
             print(json.dumps({k: v for k, v in result.items() if k != "outputs"}, indent=2))
         else:
-            print(format_table(result))
+            print(format_table(result, args.by_style))
+
+    def metric_list(text: str) -> tuple[str, ...]:
+        from shaddr_core.evaluate import METRICS
+
+        chosen = tuple(m for m in text.split(",") if m)
+        unknown = [m for m in chosen if m not in METRICS]
+        if unknown or not chosen:
+            raise argparse.ArgumentTypeError(
+                f"unknown metric {', '.join(unknown) or repr(text)}; one of {', '.join(METRICS)}")
+        return chosen
 
     p = sub.add_parser("evaluate", help="metrics of the model, the baselines and the ground "
                                         "truth over the test content shapes")
@@ -258,6 +275,11 @@ def _add_evaluate(sub) -> None:
     p.add_argument("--json", action="store_true", help="print the figures as JSON")
     p.add_argument("--out", type=Path, default=None,
                    help="also write the full result (with every output's figures) as JSON")
+    p.add_argument("--from", dest="saved", type=Path, default=None, metavar="FILE",
+                   help="show a result that --out wrote, without scoring again")
+    p.add_argument("--by-style", type=metric_list, default=(), metavar="METRIC[,METRIC]",
+                   help="also print these metrics taken apart by style (e.g. "
+                        "div_iou,detail_recall,style_recall)")
     p.add_argument("--device", choices=("cpu", "cuda"), default=None,
                    help="default: CUDA when available")
     p.set_defaults(func=run)

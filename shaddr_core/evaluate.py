@@ -20,12 +20,14 @@ carved from inside it; and a texture distance: the colour histogram of the outpu
 rendered views (``render``) against those of each style shape, its distance to its own style
 and whether its own is the nearest; and, paired with the ground truth's colours, the colour
 error and contrast on the surface both share.
-Figures are means over all outputs of a method. The paired geometry figures are also taken on
-the exemplars themselves (``exemplar_scores``), to tell fitting from generalising.
+Figures are means over all outputs of a method, and over those of each style. The paired
+geometry figures are also taken on the exemplars themselves (``exemplar_scores``), to tell
+fitting from generalising.
 """
 
 from __future__ import annotations
 
+import json
 import logging
 import time
 from collections import Counter
@@ -58,6 +60,8 @@ METRICS = ("strict_iou", "loose_iou", "lp_iou", "lp_fscore", "div_iou", "div_fsc
            "style_precision", "style_recall", "texture_distance", "texture_nearest_own",
            "texture_error", "texture_contrast")
 """The figures reported per method (means over its outputs)."""
+RESULT_KEYS = ("category", "test_shapes", "styles", "seconds", "methods", "outputs")
+"""What a saved result must hold to be shown again (``load_result``)."""
 
 
 @dataclass(frozen=True)
@@ -262,6 +266,7 @@ def score_output(out: Output, coarse: np.ndarray, gt: Output, style: int,
             metrics.style_detail_scores(out.occupancy, gt.occupancy, *others), strict=True))),
         "texture_distance": float(distances[style]),
         "texture_nearest_own": float(np.argmin(distances) == style),
+        "texture_nearest": int(np.argmin(distances)),
         "texture_error": colors.error,
         "texture_contrast": colors.contrast,
     }
@@ -283,7 +288,9 @@ def run_evaluation(category: Category, shapes: list[EvalShape], styles: list[Sty
     models : method name -> function (coarse, style index) -> Output; ``nearest`` and
         ``ground_truth`` are always added, and ``wrong_style`` (style t scored on the truth of
         style t - 1) with two styles or more
-    returns : {"methods": {method: {metric: mean}}, "outputs": one row of figures per output}
+    returns : {"methods": {method: {metric: mean}}, "by_style": the same means by style,
+        "confusions" / "texture_confusions": the styles that outputs look most like by
+        geometry / colours instead of their own, "outputs": one row of figures per output}
     """
     from tqdm import tqdm
 
@@ -321,7 +328,8 @@ def run_evaluation(category: Category, shapes: list[EvalShape], styles: list[Sty
                                             known.get(key), others)
                 if key is not None:
                     known[key] = patches
-                row = {"method": method, "content": shape.index, "style": style.name, **row}
+                row = {"method": method, "content": shape.index, "style": style.name, **row,
+                       "texture_nearest": styles[row["texture_nearest"]].name}
                 rows.append(row)
                 mine.setdefault(method, []).append(row)
                 counts.setdefault(method, []).append(
@@ -339,16 +347,27 @@ def run_evaluation(category: Category, shapes: list[EvalShape], styles: list[Sty
     present = [m for m in METHODS if m in {r["method"] for r in rows}]
     present += sorted({r["method"] for r in rows} - set(present))
     return {"methods": {m: _summary([r for r in rows if r["method"] == m]) for m in present},
+            "by_style": by_style(rows, present),
             "confusions": {m: confusions([r for r in rows if r["method"] == m])
                            for m in present},
+            "texture_confusions": {m: confusions([r for r in rows if r["method"] == m],
+                                                 "texture_nearest") for m in present},
             "outputs": rows}
 
 
-def confusions(rows: list[dict]) -> list[list]:
+def by_style(rows: list[dict], methods: list[str]) -> dict:
+    """{method: {style: {metric: mean}}}: the per-method means taken apart by the style the
+    output was made in (for ``wrong_style``: the style whose truth it stands in for)."""
+    styles = list(dict.fromkeys(r["style"] for r in rows))
+    return {m: {s: _summary([r for r in rows if r["method"] == m and r["style"] == s])
+                for s in styles} for m in methods}
+
+
+def confusions(rows: list[dict], nearest: str = "div_iou_nearest") -> list[list]:
     """[style, the style it looks most like, outputs] for every pair with outputs that look
-    most like another style (Div-IoU's bias-removed counts), most frequent first."""
-    pairs = Counter((r["style"], r["div_iou_nearest"]) for r in rows
-                    if r["div_iou_nearest"] != r["style"])
+    most like another style, most frequent first: by geometry (Div-IoU's bias-removed counts)
+    or, with ``nearest="texture_nearest"``, by the colours of the rendered views."""
+    pairs = Counter((r["style"], r[nearest]) for r in rows if r[nearest] != r["style"])
     return [[own, like, n] for (own, like), n in pairs.most_common()]
 
 
@@ -399,8 +418,50 @@ def evaluate(category: str, checkpoint: Path | None = None, ablation: Path | Non
     return result
 
 
-def format_table(result: dict) -> str:
-    """The per-method means as a plain-text table: one row per metric, one column per method."""
+def load_result(path: Path, category: str) -> dict:
+    """A result written by ``evaluate --out``, to be shown again without scoring again."""
+    path = Path(path)
+    try:
+        result = json.loads(path.read_text())
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
+        raise VoxelFileError(path, f"cannot read an evaluation result: {exc}") from None
+    missing = [k for k in RESULT_KEYS if not isinstance(result, dict) or k not in result]
+    if missing:
+        raise VoxelFileError(path, "not an evaluation result written by `evaluate --out` "
+                                   f"(no {', '.join(missing)})")
+    if result["category"] != category:
+        raise VoxelFileError(path, f"a result of category {result['category']!r}, "
+                                   f"not {category!r}")
+    if "by_style" not in result:  # written before the per-style figures were kept
+        try:
+            result["by_style"] = by_style(result["outputs"], list(result["methods"]))
+        except (KeyError, TypeError) as exc:
+            raise VoxelFileError(path, f"an output's figures are malformed ({exc!r})") from None
+    return result
+
+
+def format_style_table(result: dict, metric: str) -> str:
+    """One metric taken apart by style: one row per style (and one for all), one column per
+    method."""
+    methods = result["methods"]
+    styles = list(next(iter(result["by_style"].values()), {}))
+    width = max([len(metric), *map(len, styles)])
+    cols = [max(len(m), 6) for m in methods]
+
+    def line(label: str, figures: list[dict]) -> str:
+        return " ".join([f"{label:<{width}}", *(f"{f.get(metric, float('nan')):>{w}.3f}"
+                                                for f, w in zip(figures, cols, strict=True))])
+
+    lines = [" ".join([f"{metric:<{width}}", *(f"{m:>{w}}" for m, w in zip(methods, cols,
+                                                                          strict=True))])]
+    lines += [line(s, [result["by_style"][m][s] for m in methods]) for s in styles]
+    lines.append(line("all", list(methods.values())))
+    return "\n".join(lines)
+
+
+def format_table(result: dict, per_style: tuple[str, ...] = ()) -> str:
+    """The per-method means as a plain-text table: one row per metric, one column per method;
+    then, for each metric of ``per_style``, its table by style (``format_style_table``)."""
     methods = result["methods"]
     width = max(len(m) for m in METRICS)
     cols = [max(len(m), 6) for m in methods]
@@ -414,10 +475,12 @@ def format_table(result: dict) -> str:
         lines.append(" ".join([f"{metric:<{width}}", *cells]))
     lines.append(f"{result['test_shapes']} test shapes x {len(result['styles'])} styles, "
                  f"{result['seconds']:.0f} s")
-    for method, pairs in result.get("confusions", {}).items():
-        if pairs and method not in ("nearest", "wrong_style"):  # no style of their own
-            lines.append(f"{method}: looks most like another style (Div-IoU): " + ", ".join(
-                f"{own} -> {like} x{n}" for own, like, n in pairs))
+    for key, what in (("confusions", "looks most like another style (Div-IoU)"),
+                      ("texture_confusions", "colours nearest another style's")):
+        for method, pairs in result.get(key, {}).items():
+            if pairs and method not in ("nearest", "wrong_style"):  # no style of their own
+                lines.append(f"{method}: {what}: " + ", ".join(
+                    f"{own} -> {like} x{n}" for own, like, n in pairs))
     exemplars = result.get("exemplars")
     if exemplars:
         lines.append("on the exemplars' own coarse shapes (self-reconstruction):")
@@ -427,4 +490,6 @@ def format_table(result: dict) -> str:
         lines += [" ".join([f"{k:<{width}}", *(f"{f[k]:>{w}.3f}" for f, w in
                                                zip(exemplars.values(), ex_cols, strict=True))])
                   for k in PAIRED]
+    for metric in per_style:
+        lines += ["", format_style_table(result, metric)]
     return "\n".join(lines)

@@ -115,6 +115,11 @@ def test_swapped_styles_lose_diversity_and_texture(result):
     assert result["confusions"]["ablation"] in ([["a", "b", 2], ["b", "a", 2]],
                                                 [["b", "a", 2], ["a", "b", 2]])
     assert result["confusions"]["model"] == result["confusions"]["ground_truth"] == []
+    assert all(r["texture_nearest"] != r["style"] for r in rows)  # the other's colours
+    assert all(r["texture_nearest"] == r["style"] for r in model)
+    assert result["texture_confusions"]["ablation"] in ([["a", "b", 2], ["b", "a", 2]],
+                                                        [["b", "a", 2], ["a", "b", 2]])
+    assert result["texture_confusions"]["model"] == []
 
 
 def test_the_wrong_style_control_is_the_previous_styles_truth(result):
@@ -139,18 +144,55 @@ def test_the_wrong_style_control_takes_the_previous_styles_truth():
     assert result["methods"]["wrong_style"]["texture_nearest_own"] == 0.0
 
 
+def test_by_style_takes_each_methods_means_apart_by_the_outputs_style(result):
+    split = result["by_style"]
+    assert list(split) == list(result["methods"])
+    assert split["ablation"]["a"] != split["ablation"]["b"]  # so a mix-up of styles shows
+    for method, styles in split.items():
+        assert list(styles) == ["a", "b"]
+        for style, figures in styles.items():
+            rows = [r for r in result["outputs"] if (r["method"], r["style"]) == (method, style)]
+            assert len(rows) == 2 and list(figures) == list(E.METRICS)
+            assert figures["gt_iou"] == pytest.approx(np.mean([r["gt_iou"] for r in rows]),
+                                                      abs=1e-4)
+        for metric, mean in result["methods"][method].items():
+            assert np.mean([f[metric] for f in styles.values()]) == pytest.approx(mean, abs=1e-4)
+    # style "a" of the control is "b"'s truth, as the swapped model's output for "a" is
+    assert split["wrong_style"] == split["ablation"]
+    assert all(split["model"][s]["detail_recall"] == 1.0 for s in ("a", "b"))
+
+
+def test_format_table_adds_a_table_by_style_per_chosen_metric(result):
+    table = E.format_table({**result, "test_shapes": 2, "styles": ["a", "b"], "seconds": 3.0},
+                           ("gt_iou", "div_iou"))
+    blocks = table.split("\n\n")
+    assert len(blocks) == 3 and blocks[0] == E.format_table(
+        {**result, "test_shapes": 2, "styles": ["a", "b"], "seconds": 3.0})
+    lines = blocks[1].splitlines()
+    assert lines[0].split() == ["gt_iou", "model", "ablation", "nearest", "wrong_style",
+                                "ground_truth"]
+    assert [ln.split()[0] for ln in lines[1:]] == ["a", "b", "all"]
+    gt_iou = {s: result["by_style"]["ablation"][s]["gt_iou"] for s in ("a", "b")}
+    assert lines[1].split()[2] == f"{gt_iou['a']:.3f}"
+    assert lines[2].split()[1:] == [f"{result['by_style'][m]['b']['gt_iou']:.3f}"
+                                    for m in result["methods"]]
+    assert lines[3].split()[1:] == [f"{f['gt_iou']:.3f}" for f in result["methods"].values()]
+    assert blocks[2].splitlines()[0].split()[0] == "div_iou"
+
+
 def test_format_table_shows_each_metric_for_each_method(result):
     table = E.format_table({**result, "test_shapes": 2, "styles": ["a", "b"], "seconds": 3.0})
     lines = table.splitlines()
     assert lines[0].split() == ["metric", "model", "ablation", "nearest", "wrong_style",
                                 "ground_truth"]
-    assert [ln.split()[0] for ln in lines[1:-2]] == list(E.METRICS)
+    assert [ln.split()[0] for ln in lines[1:-3]] == list(E.METRICS)
     recall = lines[1 + E.METRICS.index("detail_recall")].split()
     swapped = f"{result['methods']['ablation']['detail_recall']:.3f}"
     assert recall[1:] == ["1.000", swapped, "0.000", swapped, "1.000"]
-    assert "2 test shapes x 2 styles" in lines[-2]
-    assert lines[-1].startswith("ablation: looks most like another style (Div-IoU): ")
-    assert "a -> b x2" in lines[-1] and "b -> a x2" in lines[-1]
+    assert "2 test shapes x 2 styles" in lines[-3]
+    assert lines[-2].startswith("ablation: looks most like another style (Div-IoU): ")
+    assert lines[-1].startswith("ablation: colours nearest another style's: ")
+    assert all("a -> b x2" in ln and "b -> a x2" in ln for ln in lines[-2:])
 
 
 def test_exemplar_scores_are_the_paired_figures_on_the_styles_own_shapes():
@@ -262,3 +304,50 @@ def test_cli_evaluate_passes_its_options_and_writes_json(tmp_path, monkeypatch, 
     assert json.loads(out.read_text())["outputs"] == [{"method": "nearest"}]
     cli.main(["evaluate", "--category", "building"])
     assert "strict_iou" in capsys.readouterr().out
+
+
+def _saved(tmp_path, result, **changes) -> str:
+    path = tmp_path / "saved.json"
+    saved = {**result, "category": "building", "test_shapes": 2, "styles": ["a", "b"],
+             "seconds": 3.0, **changes}
+    path.write_text(json.dumps({k: v for k, v in saved.items() if v is not None}))
+    return str(path)
+
+
+def test_cli_evaluate_from_shows_a_saved_result_by_style(result, tmp_path, capsys, monkeypatch):
+    monkeypatch.setattr(E, "evaluate", None)  # nothing is scored again
+    saved = _saved(tmp_path, result, by_style=None)  # as written before by_style was kept
+    assert cli.main(["evaluate", "--category", "building", "--from", saved,
+                     "--by-style", "gt_iou"]) == 0
+    shown = capsys.readouterr().out
+    expected = {**result, "category": "building", "test_shapes": 2, "styles": ["a", "b"],
+                "seconds": 3.0}
+    assert shown.strip() == E.format_table(expected, ("gt_iou",))
+    assert cli.main(["evaluate", "--category", "building", "--from", saved, "--json"]) == 0
+    assert json.loads(capsys.readouterr().out)["by_style"] == result["by_style"]
+
+
+@pytest.mark.parametrize("content, problem", [
+    ('{"methods": {', "cannot read an evaluation result"),
+    ("[1, 2]", "not an evaluation result"),
+    ('{"category": "building", "methods": {}}', "(no test_shapes, styles, seconds, outputs)"),
+    ('{"category": "building", "test_shapes": 1, "styles": [], "seconds": 1, "methods": {}, '
+     '"outputs": [{"method": "model"}]}', "an output's figures are malformed (KeyError('style'))"),
+    (None, "a result of category 'chair', not 'building'"),
+])
+def test_cli_evaluate_from_names_the_file_and_its_problem(result, tmp_path, capsys, content,
+                                                          problem):
+    path = _saved(tmp_path, result, category="chair")
+    if content is not None:
+        (tmp_path / "saved.json").write_text(content)
+    assert cli.main(["evaluate", "--category", "building", "--from", path]) == 1
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and path in err and problem in err
+
+
+def test_cli_evaluate_refuses_scoring_options_with_from_and_unknown_metrics(tmp_path, capsys):
+    for argv, problem in ((["--from", "r.json", "--limit", "2"], "--limit would score anew"),
+                          (["--by-style", "div_iou,recall"], "unknown metric recall")):
+        with pytest.raises(SystemExit) as exit_:
+            cli.main(["evaluate", "--category", "building", *argv])
+        assert exit_.value.code == 2 and problem in capsys.readouterr().err
