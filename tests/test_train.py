@@ -817,6 +817,46 @@ def test_the_d_and_the_g_step_share_one_generator_pass(phase_name, one_thread):
         torch.testing.assert_close(a, b, rtol=1e-5, atol=1e-6)
 
 
+def test_a_preset_can_replace_the_categorys_texture_weights(one_thread):
+    from shaddr_core.train.ddp import Dist
+    from shaddr_core.train.geometry import GeometryPhase
+    from shaddr_core.train.texture import TexturePhase, image_masks
+
+    category = get_category("building")
+    d = Dist(0, 1, torch.device("cpu"))
+    styles = [prepare_style(_style(p)) for p in range(2)]
+    sampler = CropSampler(styles, [s.coarse for s in styles], halo=3, crop=5, margin=2,
+                          mask_dilation=1, rng=np.random.default_rng(0),
+                          device=torch.device("cpu"))
+    torch.manual_seed(0)
+    geometry = GeometryPhase(PRESETS["smoke"], category, 2, d)
+    with torch.no_grad():  # untrained, it fills nothing: no surface for colours to be on
+        geometry.generator.outputs["to_fine"].bias += 1.0
+    state = geometry.models_state()
+    sampler.halo = geometry.halo
+    real, fake_in = sampler.style(1), sampler.content()
+
+    def weighted_losses(alpha: float | None, beta: float | None) -> tuple[float, float]:
+        """The generator and reconstruction losses that one G step and one reconstruction
+        step hand to the optimizer, from the same weights and crops."""
+        preset = replace(PRESETS["smoke"], texture_alpha=alpha, texture_beta=beta)
+        torch.manual_seed(1)
+        phase = TexturePhase(preset, category, 2, d, state)
+        seen = []
+        phase.update = lambda optimizer, loss: seen.append(float(loss.detach()))
+        geo, rgb = phase._generate(phase.model_ddp, fake_in.coarse, fake_in.level, real.style)
+        phase._g_step(real, geo, rgb, image_masks(fake_in, phase.views))
+        phase._recon_step(real)
+        return seen[0], seen[1]
+
+    assert weighted_losses(None, None) == weighted_losses(category.alpha_texture, category.beta)
+    g0, r10 = weighted_losses(0.0, 10.0)
+    g1, r20 = weighted_losses(1.0, 20.0)
+    g2, _ = weighted_losses(2.0, 10.0)
+    assert g1 != g0 and g2 - g0 == pytest.approx(2 * (g1 - g0), rel=1e-4)  # global + alpha style
+    assert r10 > 0 and r20 == pytest.approx(2 * r10, rel=1e-5)
+
+
 @pytest.mark.parametrize("half_recon", [False, True])
 def test_extra_half_recon_decides_whether_the_extras_train_the_half_output(half_recon,
                                                                            one_thread):

@@ -2,7 +2,8 @@
 
 A preset travels inside every checkpoint (``TrainPreset.to_dict``), so a model is always
 rebuilt from what trained it. Loss weights are per category (``categories.Category``); a
-preset may replace the geometry phase's two (``geometry_alpha``, ``geometry_beta``).
+preset may replace each phase's two (``geometry_alpha``, ``geometry_beta``, ``texture_alpha``,
+``texture_beta``).
 """
 
 from __future__ import annotations
@@ -57,8 +58,12 @@ class TrainPreset:
     """Weight of the style branch in the geometry generator loss; None = the category's
     ``alpha_geometry``."""
     geometry_beta: float | None = None
-    """Weight of the geometry reconstruction terms; None = the category's ``beta`` (the texture
-    phase always uses the category's)."""
+    """Weight of the geometry reconstruction terms; None = the category's ``beta``."""
+    texture_alpha: float | None = None
+    """Weight of the style branch in the texture generator loss; None = the category's
+    ``alpha_texture``."""
+    texture_beta: float | None = None
+    """Weight of the texture reconstruction term; None = the category's ``beta``."""
     geometry_steps: int = 40_000
     """Iterations of the geometry phase (one = a D step, a G step, reconstruction steps)."""
     texture_steps: int = 40_000

@@ -5,7 +5,8 @@ from the same style index. Generated colours are seen only through the different
 renderer: each view's first-hit image (RGB + alpha) of the generated geometry. One iteration:
 a discriminator step over all views, a generator step on the same generated crop (sum over
 views of global + alpha * style), then reconstruction steps (the rendered views of a style's
-own crop, weight beta).
+own crop, weight beta). Both weights are the category's unless the preset replaces them
+(``texture_alpha``, ``texture_beta``).
 """
 
 from __future__ import annotations
@@ -73,6 +74,9 @@ class TexturePhase(Phase):
                  geometry_models: dict) -> None:
         super().__init__(preset, d)
         self.category = category
+        self.alpha = category.alpha_texture if preset.texture_alpha is None \
+            else preset.texture_alpha
+        self.beta = category.beta if preset.texture_beta is None else preset.texture_beta
         self.views = views_for(category.symmetric)
         self.geometry = GeometryGenerator(preset.geometry, preset.multiresolution)
         self.geometry.load_state_dict(geometry_models["geometry_generator"])
@@ -138,8 +142,7 @@ class TexturePhase(Phase):
         images = self._images(geo, rgb)
         with frozen(self.dis), self.autocast():
             d = self.dis(images)  # plain module: no DDP sync for D
-        alpha = self.category.alpha_texture
-        loss = sum(generator_gan_loss(d[v].float(), real.style, fake_masks[v], alpha)
+        loss = sum(generator_gan_loss(d[v].float(), real.style, fake_masks[v], self.alpha)
                    for v in self.views)
         self.update(self.opt_g, loss)
         return float(loss.detach())
@@ -151,7 +154,7 @@ class TexturePhase(Phase):
             target = render(crop.target_fine, crop.colors, v).rgb
             loss = loss + reconstruction_loss(render(geo, rgb, v).rgb, target,
                                               self.preset.texture_recon)
-        self.update(self.opt_g, self.category.beta * loss)
+        self.update(self.opt_g, self.beta * loss)
         return float(loss.detach())
 
     def step(self, step: int, sampler: CropSampler) -> dict[str, float]:
