@@ -227,8 +227,9 @@ def _add_evaluate(sub) -> None:
         from shaddr_core.evaluate import EvalSettings, evaluate, format_table, load_result
 
         if args.saved is not None:
-            scoring = [f"--{k}" for k in ("checkpoint", "ablation", "content", "limit", "out")
-                       if getattr(args, k) is not None]
+            scoring = [f"--{k}" for k in ("checkpoint", "ablation", "content", "limit",
+                                          "patches", "candidates", "seed", "device")
+                       if getattr(args, k) != p.get_default(k)]
             if scoring:
                 p.error(f"--from shows a saved result; {', '.join(scoring)} would score anew")
             result = load_result(args.saved, args.category)

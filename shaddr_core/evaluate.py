@@ -60,8 +60,9 @@ METRICS = ("strict_iou", "loose_iou", "lp_iou", "lp_fscore", "div_iou", "div_fsc
            "style_precision", "style_recall", "texture_distance", "texture_nearest_own",
            "texture_error", "texture_contrast")
 """The figures reported per method (means over its outputs)."""
-RESULT_KEYS = ("category", "test_shapes", "styles", "seconds", "methods", "outputs")
-"""What a saved result must hold to be shown again (``load_result``)."""
+RESULT_KEYS = {"category": str, "test_shapes": int, "styles": list, "seconds": (int, float),
+               "methods": dict, "outputs": list}
+"""What a saved result must hold, and of which type, to be shown again (``load_result``)."""
 
 
 @dataclass(frozen=True)
@@ -429,6 +430,9 @@ def load_result(path: Path, category: str) -> dict:
     if missing:
         raise VoxelFileError(path, "not an evaluation result written by `evaluate --out` "
                                    f"(no {', '.join(missing)})")
+    wrong = [k for k, kind in RESULT_KEYS.items() if not isinstance(result[k], kind)]
+    if wrong:
+        raise VoxelFileError(path, f"an evaluation result with malformed {', '.join(wrong)}")
     if result["category"] != category:
         raise VoxelFileError(path, f"a result of category {result['category']!r}, "
                                    f"not {category!r}")
@@ -440,22 +444,31 @@ def load_result(path: Path, category: str) -> dict:
     return result
 
 
+def _header(label: str, width: int, names: list[str], least: int = 6) -> tuple[str, list[int]]:
+    """A table's first line (``label``, then one right-aligned column per name) and the
+    columns' widths."""
+    cols = [max(len(n), least) for n in names]
+    return " ".join([f"{label:<{width}}", *(f"{n:>{w}}" for n, w in zip(names, cols,
+                                                                        strict=True))]), cols
+
+
+def _row(label: str, width: int, figures: list[dict], metric: str, cols: list[int]) -> str:
+    """A table line: ``label``, then ``metric`` of each dict of figures (nan where absent)."""
+    return " ".join([f"{label:<{width}}", *(f"{f.get(metric, float('nan')):>{w}.3f}"
+                                            for f, w in zip(figures, cols, strict=True))])
+
+
 def format_style_table(result: dict, metric: str) -> str:
     """One metric taken apart by style: one row per style (and one for all), one column per
     method."""
     methods = result["methods"]
     styles = list(next(iter(result["by_style"].values()), {}))
     width = max([len(metric), *map(len, styles)])
-    cols = [max(len(m), 6) for m in methods]
-
-    def line(label: str, figures: list[dict]) -> str:
-        return " ".join([f"{label:<{width}}", *(f"{f.get(metric, float('nan')):>{w}.3f}"
-                                                for f, w in zip(figures, cols, strict=True))])
-
-    lines = [" ".join([f"{metric:<{width}}", *(f"{m:>{w}}" for m, w in zip(methods, cols,
-                                                                          strict=True))])]
-    lines += [line(s, [result["by_style"][m][s] for m in methods]) for s in styles]
-    lines.append(line("all", list(methods.values())))
+    header, cols = _header(metric, width, list(methods))
+    lines = [header]
+    lines += [_row(s, width, [result["by_style"][m][s] for m in methods], metric, cols)
+              for s in styles]
+    lines.append(_row("all", width, list(methods.values()), metric, cols))
     return "\n".join(lines)
 
 
@@ -464,15 +477,10 @@ def format_table(result: dict, per_style: tuple[str, ...] = ()) -> str:
     then, for each metric of ``per_style``, its table by style (``format_style_table``)."""
     methods = result["methods"]
     width = max(len(m) for m in METRICS)
-    cols = [max(len(m), 6) for m in methods]
-    lines = [" ".join([f"{'metric':<{width}}", *(f"{m:>{w}}" for m, w in zip(methods, cols,
-                                                                          strict=True))])]
-    for metric in METRICS:
-        if not any(metric in f for f in methods.values()):
-            continue
-        cells = (f"{f.get(metric, float('nan')):>{w}.3f}" for f, w in zip(methods.values(), cols,
-                                                                          strict=True))
-        lines.append(" ".join([f"{metric:<{width}}", *cells]))
+    header, cols = _header("metric", width, list(methods))
+    lines = [header]
+    lines += [_row(metric, width, list(methods.values()), metric, cols) for metric in METRICS
+              if any(metric in f for f in methods.values())]
     lines.append(f"{result['test_shapes']} test shapes x {len(result['styles'])} styles, "
                  f"{result['seconds']:.0f} s")
     for key, what in (("confusions", "looks most like another style (Div-IoU)"),
@@ -484,12 +492,9 @@ def format_table(result: dict, per_style: tuple[str, ...] = ()) -> str:
     exemplars = result.get("exemplars")
     if exemplars:
         lines.append("on the exemplars' own coarse shapes (self-reconstruction):")
-        ex_cols = [max(len(m), 8) for m in exemplars]
-        lines.append(" ".join([f"{'metric':<{width}}",
-                               *(f"{m:>{w}}" for m, w in zip(exemplars, ex_cols, strict=True))]))
-        lines += [" ".join([f"{k:<{width}}", *(f"{f[k]:>{w}.3f}" for f, w in
-                                               zip(exemplars.values(), ex_cols, strict=True))])
-                  for k in PAIRED]
+        header, ex_cols = _header("metric", width, list(exemplars), least=8)
+        lines.append(header)
+        lines += [_row(k, width, list(exemplars.values()), k, ex_cols) for k in PAIRED]
     for metric in per_style:
         lines += ["", format_style_table(result, metric)]
     return "\n".join(lines)

@@ -29,6 +29,8 @@ COLORS = {"a": ((200, 40, 40), (120, 20, 20)), "b": ((40, 40, 200), (230, 230, 2
 GROOVES = {"a": lambda x, y, z: y % 4 == 1, "b": lambda x, y, z: (x + z) % 4 == 1,
            "c": lambda x, y, z: (x % 4 == 1) & (y % 8 < 4)}
 SETTINGS = E.EvalSettings(n_patches=150, n_facade=100, n_candidates=400, seed=0)
+RUN = {"category": "building", "test_shapes": 2, "styles": ["a", "b"], "seconds": 3.0}
+"""What ``evaluate`` adds to ``run_evaluation``'s result that the tables show."""
 
 
 def _box(lo, hi, side: int = 4) -> np.ndarray:
@@ -163,11 +165,9 @@ def test_by_style_takes_each_methods_means_apart_by_the_outputs_style(result):
 
 
 def test_format_table_adds_a_table_by_style_per_chosen_metric(result):
-    table = E.format_table({**result, "test_shapes": 2, "styles": ["a", "b"], "seconds": 3.0},
-                           ("gt_iou", "div_iou"))
+    table = E.format_table({**result, **RUN}, ("gt_iou", "div_iou"))
     blocks = table.split("\n\n")
-    assert len(blocks) == 3 and blocks[0] == E.format_table(
-        {**result, "test_shapes": 2, "styles": ["a", "b"], "seconds": 3.0})
+    assert len(blocks) == 3 and blocks[0] == E.format_table({**result, **RUN})
     lines = blocks[1].splitlines()
     assert lines[0].split() == ["gt_iou", "model", "ablation", "nearest", "wrong_style",
                                 "ground_truth"]
@@ -181,7 +181,7 @@ def test_format_table_adds_a_table_by_style_per_chosen_metric(result):
 
 
 def test_format_table_shows_each_metric_for_each_method(result):
-    table = E.format_table({**result, "test_shapes": 2, "styles": ["a", "b"], "seconds": 3.0})
+    table = E.format_table({**result, **RUN})
     lines = table.splitlines()
     assert lines[0].split() == ["metric", "model", "ablation", "nearest", "wrong_style",
                                 "ground_truth"]
@@ -308,8 +308,7 @@ def test_cli_evaluate_passes_its_options_and_writes_json(tmp_path, monkeypatch, 
 
 def _saved(tmp_path, result, **changes) -> str:
     path = tmp_path / "saved.json"
-    saved = {**result, "category": "building", "test_shapes": 2, "styles": ["a", "b"],
-             "seconds": 3.0, **changes}
+    saved = {**result, **RUN, **changes}
     path.write_text(json.dumps({k: v for k, v in saved.items() if v is not None}))
     return str(path)
 
@@ -320,9 +319,7 @@ def test_cli_evaluate_from_shows_a_saved_result_by_style(result, tmp_path, capsy
     assert cli.main(["evaluate", "--category", "building", "--from", saved,
                      "--by-style", "gt_iou"]) == 0
     shown = capsys.readouterr().out
-    expected = {**result, "category": "building", "test_shapes": 2, "styles": ["a", "b"],
-                "seconds": 3.0}
-    assert shown.strip() == E.format_table(expected, ("gt_iou",))
+    assert shown.strip() == E.format_table({**result, **RUN}, ("gt_iou",))
     assert cli.main(["evaluate", "--category", "building", "--from", saved, "--json"]) == 0
     assert json.loads(capsys.readouterr().out)["by_style"] == result["by_style"]
 
@@ -331,6 +328,8 @@ def test_cli_evaluate_from_shows_a_saved_result_by_style(result, tmp_path, capsy
     ('{"methods": {', "cannot read an evaluation result"),
     ("[1, 2]", "not an evaluation result"),
     ('{"category": "building", "methods": {}}', "(no test_shapes, styles, seconds, outputs)"),
+    ('{"category": "building", "test_shapes": 1, "styles": [], "seconds": "1", "methods": [], '
+     '"outputs": []}', "an evaluation result with malformed seconds, methods"),
     ('{"category": "building", "test_shapes": 1, "styles": [], "seconds": 1, "methods": {}, '
      '"outputs": [{"method": "model"}]}', "an output's figures are malformed (KeyError('style'))"),
     (None, "a result of category 'chair', not 'building'"),
@@ -347,6 +346,8 @@ def test_cli_evaluate_from_names_the_file_and_its_problem(result, tmp_path, caps
 
 def test_cli_evaluate_refuses_scoring_options_with_from_and_unknown_metrics(tmp_path, capsys):
     for argv, problem in ((["--from", "r.json", "--limit", "2"], "--limit would score anew"),
+                          (["--from", "r.json", "--seed", "0", "--patches", "9"],
+                           "--patches would score anew"),
                           (["--by-style", "div_iou,recall"], "unknown metric recall")):
         with pytest.raises(SystemExit) as exit_:
             cli.main(["evaluate", "--category", "building", *argv])

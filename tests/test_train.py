@@ -984,8 +984,8 @@ def test_a_preset_can_replace_the_categorys_geometry_weights(one_thread):
     assert replace(PRESETS["cpu-multi-recon-abx8-ema-single"], name=x8.name,
                    multiresolution=True) == x8
     old = {k: v for k, v in PRESETS["cpu-multi-recon"].to_dict().items()
-           if k not in ("geometry_alpha", "geometry_beta")}  # checkpoints from before the fields
-    assert TrainPreset.from_dict(old) == PRESETS["cpu-multi-recon"]
+           if k not in ("geometry_alpha", "geometry_beta", "texture_alpha", "texture_beta")}
+    assert TrainPreset.from_dict(old) == PRESETS["cpu-multi-recon"]  # from before the fields
 
 
 def test_a_moving_average_of_the_generator_is_what_the_model_file_gets(data, tmp_path,
