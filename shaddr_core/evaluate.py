@@ -254,6 +254,7 @@ def score_output(out: Output, coarse: np.ndarray, gt: Output, style: int,
     colors = metrics.color_scores(out.occupancy, out.colors, gt.occupancy, gt.colors)
     hist = metrics.color_histogram(visible_colors(out.occupancy, out.colors, symmetric))
     distances = metrics.histogram_distances(hist, style_hists)[0]  # (S,)
+    nearest = int(np.argmin(distances))
     row = {
         "strict_iou": metrics.strict_iou(out.occupancy, coarse),
         "loose_iou": metrics.loose_iou(out.occupancy, coarse),
@@ -266,8 +267,8 @@ def score_output(out: Output, coarse: np.ndarray, gt: Output, style: int,
             ("style_precision", "style_recall"),
             metrics.style_detail_scores(out.occupancy, gt.occupancy, *others), strict=True))),
         "texture_distance": float(distances[style]),
-        "texture_nearest_own": float(np.argmin(distances) == style),
-        "texture_nearest": int(np.argmin(distances)),
+        "texture_nearest_own": float(nearest == style),
+        "texture_nearest": nearest,
         "texture_error": colors.error,
         "texture_contrast": colors.contrast,
     }
