@@ -19,7 +19,8 @@ detail precision / recall, overall and apart for matter added outside the coarse
 carved from inside it; and a texture distance: the colour histogram of the output's
 rendered views (``render``) against those of each style shape, its distance to its own style
 and whether its own is the nearest; and, paired with the ground truth's colours, the colour
-error and contrast on the surface both share.
+error and contrast on the surface both share, and the palette recall (how much of each of the
+truth's main colours the output has), with the colour it lacks most.
 Figures are means over all outputs of a method, and over those of each style. The paired
 geometry figures are also taken on the exemplars themselves (``exemplar_scores``), to tell
 fitting from generalising.
@@ -58,7 +59,7 @@ METRICS = ("strict_iou", "loose_iou", "lp_iou", "lp_fscore", "div_iou", "div_fsc
            "facade_lp_iou", "facade_detail", "gt_iou", "detail_precision", "detail_recall",
            "added_precision", "added_recall", "carved_precision", "carved_recall",
            "style_precision", "style_recall", "texture_distance", "texture_nearest_own",
-           "texture_error", "texture_contrast")
+           "texture_error", "texture_contrast", "palette_recall")
 """The figures reported per method (means over its outputs)."""
 RESULT_KEYS = {"category": str, "test_shapes": int, "styles": list, "seconds": (int, float),
                "methods": dict, "outputs": list}
@@ -192,9 +193,14 @@ def style_histogram(style: StyleShape, symmetric: bool) -> np.ndarray:
     return metrics.color_histogram(visible_colors(style.occupancy, style.colors, symmetric))
 
 
+def surface_colors(shape: StyleShape | Output) -> np.ndarray:
+    """(n, 3) uint8: the colours of a shape's surface voxels."""
+    return shape.colors[surface_voxels(shape.occupancy)]
+
+
 def mean_color(style: StyleShape) -> np.ndarray:
     """(3,) uint8: the mean colour of a style's surface voxels."""
-    return style.colors[surface_voxels(style.occupancy)].mean(axis=0).round().astype(np.uint8)
+    return surface_colors(style).mean(axis=0).round().astype(np.uint8)
 
 
 # ----- scoring --------------------------------------------------------------------------------
@@ -238,7 +244,8 @@ def score_output(out: Output, coarse: np.ndarray, gt: Output, style: int,
                  bank: metrics.StylePatchBank, style_hists: np.ndarray, symmetric: bool,
                  settings: EvalSettings,
                  patches: metrics.PatchScores | None = None,
-                 others: tuple[np.ndarray, int] | None = None) -> tuple[dict,
+                 others: tuple[np.ndarray, int] | None = None,
+                 palette: metrics.Palette | None = None) -> tuple[dict,
                                                                       metrics.PatchScores]:
     """All per-output figures of ``out`` (made in style index ``style``), and its patch scores.
 
@@ -246,6 +253,7 @@ def score_output(out: Output, coarse: np.ndarray, gt: Output, style: int,
     patches : the output's patch scores when already known (outputs with the same geometry)
     others : how many of the other styles' truths fill each voxel, and how many there are
         (``metrics.style_detail_scores``); None leaves the style figures out
+    palette : the truth's surface palette when already made (``metrics.color_palette``)
     """
     if patches is None:
         patches = metrics.score_patches(out.occupancy, bank, settings.n_patches,
@@ -271,8 +279,40 @@ def score_output(out: Output, coarse: np.ndarray, gt: Output, style: int,
         "texture_nearest": nearest,
         "texture_error": colors.error,
         "texture_contrast": colors.contrast,
+        **palette_figures(out, gt, palette),
     }
     return row, patches
+
+
+MISSING_SHARE = 0.05
+"""The least share of the truth's surface whose colour, lost, an output row names."""
+
+
+def palette_figures(out: Output, gt: Output, palette: metrics.Palette | None) -> dict:
+    """``palette_recall``, and ``palette_missing``: the truth's colour that ``out`` lacks most
+    ("#rrggbb"), or None when it lacks less than ``MISSING_SHARE`` of the truth's surface."""
+    truth = surface_colors(gt)
+    lost = metrics.palette_missing(surface_colors(out), truth, palette)
+    worst = int(lost.shares.argmax()) if len(lost.shares) else None
+    named = worst is not None and lost.shares[worst] >= MISSING_SHARE
+    return {"palette_recall": 1.0 - float(lost.shares.sum()),
+            "palette_missing": _hex(lost.colors[worst]) if named else None}
+
+
+def _hex(rgb: np.ndarray) -> str:
+    return "#" + "".join(f"{int(round(c)):02x}" for c in rgb)
+
+
+def missing_colors(rows: list[dict]) -> list[list]:
+    """[style, the mean of its outputs' missing colours ("#rrggbb"), outputs] for every style
+    with outputs that lack a colour of their truth (``palette_figures``), most first."""
+    by: dict[str, list[list[int]]] = {}
+    for r in rows:
+        if r.get("palette_missing"):
+            by.setdefault(r["style"], []).append([int(r["palette_missing"][i:i + 2], 16)
+                                                  for i in (1, 3, 5)])
+    return [[s, _hex(np.mean(c, axis=0)), len(c)]
+            for s, c in sorted(by.items(), key=lambda kv: -len(kv[1]))]
 
 
 def _summary(rows: list[dict]) -> dict:
@@ -292,7 +332,8 @@ def run_evaluation(category: Category, shapes: list[EvalShape], styles: list[Sty
         style t - 1) with two styles or more
     returns : {"methods": {method: {metric: mean}}, "by_style": the same means by style,
         "confusions" / "texture_confusions": the styles that outputs look most like by
-        geometry / colours instead of their own, "outputs": one row of figures per output}
+        geometry / colours instead of their own, "missing_colors": the styles whose outputs
+        lack a colour of their truth, "outputs": one row of figures per output}
     """
     from tqdm import tqdm
 
@@ -317,6 +358,7 @@ def run_evaluation(category: Category, shapes: list[EvalShape], styles: list[Sty
             outputs = {method: make(shape.coarse, t) for method, make in models.items()}
             outputs["nearest"] = Output(plain, np.broadcast_to(means[t], (*plain.shape, 3)))
             outputs["ground_truth"] = truth = Output(gt.occupancy, gt.colors)
+            palette = metrics.color_palette(surface_colors(truth))
             geometry = {"nearest": "nearest", "ground_truth": t}
             if len(styles) > 1:
                 previous = (t - 1) % len(styles)
@@ -327,7 +369,7 @@ def run_evaluation(category: Category, shapes: list[EvalShape], styles: list[Sty
                 key = geometry.get(method)
                 row, patches = score_output(out, shape.coarse, truth, t, bank,
                                             style_hists, category.symmetric, settings,
-                                            known.get(key), others)
+                                            known.get(key), others, palette)
                 if key is not None:
                     known[key] = patches
                 row = {"method": method, "content": shape.index, "style": style.name, **row,
@@ -354,6 +396,8 @@ def run_evaluation(category: Category, shapes: list[EvalShape], styles: list[Sty
                            for m in present},
             "texture_confusions": {m: confusions([r for r in rows if r["method"] == m],
                                                  "texture_nearest") for m in present},
+            "missing_colors": {m: missing_colors([r for r in rows if r["method"] == m])
+                               for m in present},
             "outputs": rows}
 
 
@@ -485,7 +529,9 @@ def format_table(result: dict, per_style: tuple[str, ...] = ()) -> str:
     lines.append(f"{result['test_shapes']} test shapes x {len(result['styles'])} styles, "
                  f"{result['seconds']:.0f} s")
     for key, what in (("confusions", "looks most like another style (Div-IoU)"),
-                      ("texture_confusions", "colours nearest another style's")):
+                      ("texture_confusions", "colours nearest another style's"),
+                      ("missing_colors", f"lacks a colour of the truth (>= {MISSING_SHARE:.0%} "
+                                         "of its surface)")):
         for method, pairs in result.get(key, {}).items():
             if pairs and method not in ("nearest", "wrong_style"):  # no style of their own
                 lines.append(f"{method}: {what}: " + ", ".join(

@@ -41,6 +41,10 @@ Texture: colour histograms of the visible pixels of rendered views, compared by 
 variation distance (0 = the same colour distribution, 1 = disjoint). Paired with the ground
 truth, on its surface voxels that the output fills too: the colour error, and the contrast (the
 output's colour spread over the truth's), which tells a washed-out texture from a wrong one.
+Palette recall: the truth's surface colours clustered into a few palette colours, each weighted
+by its share and credited by how much of it the output has (full credit from half the truth's
+amount). Histogram distances average a lost colour into the rest; this one shows it (a brick
+that comes out cream costs the brick's share).
 """
 
 from __future__ import annotations
@@ -77,6 +81,10 @@ FACADE_MAX_VERTICAL = 0.3
 """Largest |n_y| / |n| of a wall voxel's normal."""
 HISTOGRAM_BINS = 8
 """Bins per colour channel of the texture histograms."""
+PALETTE_SIZE = 8
+"""Colours of a truth's palette (k-means clusters of its surface colours)."""
+PALETTE_RADIUS = 48.0
+"""RGB distance (0-255 units) within which a colour counts as a palette colour."""
 
 
 def _bool_grid(grid: np.ndarray, name: str) -> np.ndarray:
@@ -735,3 +743,84 @@ def histogram_distances(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """
     a, b = np.atleast_2d(a), np.atleast_2d(b)
     return 0.5 * np.abs(a[:, None, :] - b[None, :, :]).sum(axis=2)
+
+
+@dataclass
+class Palette:
+    """A few colours and how much of a surface each one covers.
+
+    colors : (k, 3) float64 RGB, 0-255
+    shares : (k,) float64 summing to 1: the surface nearest each colour (k-means clusters)
+    """
+
+    colors: np.ndarray
+    shares: np.ndarray
+
+
+def _check_colors(colors: np.ndarray, name: str) -> np.ndarray:
+    colors = np.asarray(colors)
+    if colors.ndim != 2 or colors.shape[1] != 3:
+        raise GridError(f"{name}: expected (n, 3) colours, got {colors.shape}")
+    return colors.astype(np.float64)
+
+
+def color_palette(colors: np.ndarray, size: int = PALETTE_SIZE, iterations: int = 10) -> Palette:
+    """The k-means palette of some colours (e.g. a truth's surface voxels), deterministic: the
+    clusters start at the mean colours of the ``size`` fullest histogram bins.
+
+    colors : (n, 3) uint8 -> at most ``size`` colours (fewer when fewer bins are filled; none
+    for no colours)
+    """
+    x = _check_colors(colors, "color_palette")
+    if not len(x):
+        return Palette(np.zeros((0, 3)), np.zeros(0))
+    q = x.astype(np.int64) * HISTOGRAM_BINS // 256
+    bins = (q[:, 0] * HISTOGRAM_BINS + q[:, 1]) * HISTOGRAM_BINS + q[:, 2]
+    filled, label = np.unique(bins, return_inverse=True)
+    counts = np.bincount(label)
+    start = np.argsort(-counts, kind="stable")[:size]
+    centres = np.stack([x[label == b].mean(axis=0) for b in start])
+    for _ in range(iterations):
+        nearest = _sq_distances(x, centres).argmin(axis=1)
+        for j in range(len(centres)):
+            members = x[nearest == j]
+            if len(members):  # an emptied cluster keeps its colour
+                centres[j] = members.mean(axis=0)
+    nearest = _sq_distances(x, centres).argmin(axis=1)
+    shares = np.bincount(nearest, minlength=len(centres)) / len(x)
+    keep = shares > 0
+    return Palette(centres[keep], shares[keep])
+
+
+def _sq_distances(x: np.ndarray, centres: np.ndarray) -> np.ndarray:
+    """(n, k) squared RGB distances."""
+    return ((x[:, None, :] - centres[None, :, :]) ** 2).sum(axis=2)
+
+
+def palette_presence(colors: np.ndarray, palette: Palette,
+                     radius: float = PALETTE_RADIUS) -> np.ndarray:
+    """(k,) share of ``colors`` within ``radius`` of each palette colour (a colour may count
+    for two close palette colours, so that a cluster split in two is not half missing)."""
+    x = _check_colors(colors, "palette_presence")
+    if not len(x) or not len(palette.colors):
+        return np.zeros(len(palette.colors))
+    return (_sq_distances(x, palette.colors) <= radius**2).mean(axis=0)
+
+
+def palette_missing(out_colors: np.ndarray, gt_colors: np.ndarray,
+                    palette: Palette | None = None, radius: float = PALETTE_RADIUS) -> Palette:
+    """What the output lacks of the truth's palette: its colours, with as shares their share of
+    the truth times the part the output misses. The output earns full credit for a colour with
+    half the truth's amount of it, and its part below (both counted within ``radius``).
+    1 - the shares' sum is the palette recall: 1 = no colour missing or scarce; a colour the
+    output lacks costs its whole share.
+
+    out_colors, gt_colors : (n, 3) / (m, 3) uint8 surface colours; palette : the truth's
+    ``color_palette`` when already made
+    """
+    palette = palette if palette is not None else color_palette(gt_colors)
+    out = palette_presence(out_colors, palette, radius)
+    gt = palette_presence(gt_colors, palette, radius)
+    credit = np.minimum(1.0, 2 * out / np.maximum(gt, 1e-12))
+    credit[gt == 0] = 1.0  # a diffuse cluster: no colour of its own to miss
+    return Palette(palette.colors, palette.shares * (1.0 - credit))

@@ -83,7 +83,7 @@ def test_the_ground_truth_is_the_ceiling_and_a_perfect_model_reaches_it(result):
     assert result["methods"]["model"] == gt
     for key in ("strict_iou", "loose_iou", "gt_iou", "detail_precision", "detail_recall",
                 "carved_precision", "carved_recall", "style_precision", "style_recall",
-                "div_iou", "texture_nearest_own"):
+                "div_iou", "texture_nearest_own", "palette_recall"):
         assert gt[key] == 1.0, key
     assert gt["added_precision"] == gt["added_recall"] == 0.0  # grooves only: nothing added
     assert gt["texture_distance"] < 0.1  # the style's colours, in other proportions
@@ -101,6 +101,10 @@ def test_nearest_upsampling_keeps_the_input_and_adds_nothing(result):
     assert near["gt_iou"] < 1.0
     assert near["texture_distance"] > 5 * result["methods"]["ground_truth"]["texture_distance"]
     assert near["texture_contrast"] == 0.0 and near["texture_error"] > 0.0  # one flat colour
+    # the mean colour is a's red (most of its surface), not its grooves; of b's half blue and
+    # half white it is neither
+    palette = {s: f["palette_recall"] for s, f in result["by_style"]["nearest"].items()}
+    assert 0.9 < palette["a"] < 1.0 and palette["b"] == 0.0
 
 
 def test_swapped_styles_lose_diversity_and_texture(result):
@@ -109,6 +113,7 @@ def test_swapped_styles_lose_diversity_and_texture(result):
     assert swapped["style_precision"] == swapped["style_recall"] == 0.0  # the other's detail
     assert swapped["detail_recall"] > 0.0  # which the plain detail figures still credit
     assert swapped["gt_iou"] < 1.0 and swapped["texture_distance"] > 0.5
+    assert swapped["palette_recall"] == 0.0  # none of the truth's colours
     rows = [r for r in result["outputs"] if r["method"] == "ablation"]
     assert {(r["content"], r["style"]) for r in rows} == {(0, "a"), (0, "b"), (1, "a"), (1, "b")}
     assert all(r["div_iou_nearest"] != r["style"] for r in rows)  # each looks like the other
@@ -122,6 +127,8 @@ def test_swapped_styles_lose_diversity_and_texture(result):
     assert result["texture_confusions"]["ablation"] in ([["a", "b", 2], ["b", "a", 2]],
                                                         [["b", "a", 2], ["a", "b", 2]])
     assert result["texture_confusions"]["model"] == []
+    assert result["missing_colors"]["model"] == []
+    assert all(r["palette_missing"] is None for r in model)
 
 
 def test_the_wrong_style_control_is_the_previous_styles_truth(result):
@@ -185,14 +192,17 @@ def test_format_table_shows_each_metric_for_each_method(result):
     lines = table.splitlines()
     assert lines[0].split() == ["metric", "model", "ablation", "nearest", "wrong_style",
                                 "ground_truth"]
-    assert [ln.split()[0] for ln in lines[1:-3]] == list(E.METRICS)
+    assert [ln.split()[0] for ln in lines[1:-4]] == list(E.METRICS)
     recall = lines[1 + E.METRICS.index("detail_recall")].split()
     swapped = f"{result['methods']['ablation']['detail_recall']:.3f}"
     assert recall[1:] == ["1.000", swapped, "0.000", swapped, "1.000"]
-    assert "2 test shapes x 2 styles" in lines[-3]
-    assert lines[-2].startswith("ablation: looks most like another style (Div-IoU): ")
-    assert lines[-1].startswith("ablation: colours nearest another style's: ")
-    assert all("a -> b x2" in ln and "b -> a x2" in ln for ln in lines[-2:])
+    assert "2 test shapes x 2 styles" in lines[-4]
+    assert lines[-3].startswith("ablation: looks most like another style (Div-IoU): ")
+    assert lines[-2].startswith("ablation: colours nearest another style's: ")
+    assert all("a -> b x2" in ln and "b -> a x2" in ln for ln in lines[-3:-1])
+    # each swapped output lacks its truth's main colour: a's red, b's blue
+    assert lines[-1].startswith("ablation: lacks a colour of the truth (>= 5% of its surface): ")
+    assert "a -> #c82828 x2" in lines[-1] and "b -> #2828c8 x2" in lines[-1]
 
 
 def test_exemplar_scores_are_the_paired_figures_on_the_styles_own_shapes():

@@ -361,3 +361,52 @@ def test_color_scores_tell_a_washed_out_texture_from_a_faithful_one():
     assert nothing.error == 1.0 and nothing.contrast == 0.0
     with pytest.raises(GridError, match="out_colors"):
         M.color_scores(gt, truth[:4], gt, truth)
+
+
+def test_a_palette_finds_the_main_colours_and_their_shares():
+    rng = np.random.default_rng(0)
+    brick = np.array([150, 60, 50]) + rng.integers(-8, 9, (300, 3))  # 30%, with noise
+    cream = np.array([225, 210, 180]) + rng.integers(-8, 9, (700, 3))
+    colors = np.concatenate([brick, cream]).astype(np.uint8)
+    palette = M.color_palette(colors, size=2)
+    order = np.argsort(palette.shares)
+    np.testing.assert_allclose(palette.shares[order], [0.3, 0.7])
+    np.testing.assert_allclose(palette.colors[order], [[150, 60, 50], [225, 210, 180]], atol=2)
+    again = M.color_palette(colors[::-1], size=2)  # deterministic, whatever the order
+    np.testing.assert_allclose(np.sort(again.shares), palette.shares[order])
+    assert len(M.color_palette(colors[300:], size=8).colors) <= 8
+    empty = M.color_palette(np.zeros((0, 3), np.uint8))
+    assert empty.colors.shape == (0, 3) and empty.shares.sum() == 0
+    with pytest.raises(GridError, match="color_palette"):
+        M.color_palette(colors[:, :2])
+
+
+def _recall(out, gt, palette=None) -> float:
+    return 1.0 - float(M.palette_missing(out, gt, palette).shares.sum())
+
+
+def test_palette_recall_names_a_lost_colour():
+    brick, cream = (150, 60, 50), (225, 210, 180)
+    truth = np.array([brick] * 30 + [cream] * 70, np.uint8)
+    lost = M.palette_missing(np.array([cream] * 50, np.uint8), truth)
+    np.testing.assert_allclose(lost.colors[lost.shares.argmax()], brick)
+    assert lost.shares.max() == pytest.approx(0.3)
+    assert _recall(truth, truth) == 1.0
+    assert _recall(np.array([cream] * 50, np.uint8), truth) == pytest.approx(0.7)
+    assert _recall(np.array([brick] * 50, np.uint8), truth) == pytest.approx(0.3)
+    # half the truth's share earns full credit, less earns its part; a colour within the
+    # radius counts as the same
+    some = np.array([brick] * 15 + [cream] * 85, np.uint8)
+    assert _recall(some, truth) == 1.0
+    scarce = np.array([brick] * 6 + [cream] * 94, np.uint8)
+    assert _recall(scarce, truth) == pytest.approx(0.7 + 0.3 * (2 * 6 / 30))
+    shaded = (truth.astype(int) + [20, -20, 20]).astype(np.uint8)  # 35 apart: within 48
+    assert _recall(shaded, truth) == 1.0
+    assert _recall((truth.astype(int) // 2).astype(np.uint8), truth) == 0.0
+    assert _recall(np.zeros((0, 3), np.uint8), truth) == 0.0
+    assert _recall(truth, np.zeros((0, 3), np.uint8)) == 1.0  # nothing to recall
+    # a colour split into two close clusters is not half missing
+    two = M.Palette(np.array([[215, 210, 180], [235, 210, 180]], float), np.array([0.5, 0.5]))
+    assert _recall(np.array([(215, 210, 180)] * 10, np.uint8),
+                            np.array([(215, 210, 180), (235, 210, 180)] * 5, np.uint8),
+                            two) == 1.0
