@@ -512,7 +512,9 @@ def test_missing_data_is_a_clear_error(data, tmp_path, capsys):
 def test_override_preset_replaces_fields_and_names_bad_ones():
     cpu = PRESETS["cpu"]
     p = override_preset(cpu, ["geometry_beta=40", "warmup_steps=0", "geometry.dilations=(2, 2)",
-                              "geometry.head_channels=[[64, 32], [32, 16], [16, 8]]"])
+                              "geometry.head_channels=[[64, 32], [32, 16], [16, 8]]",
+                              "texture_recon=l1", "texture_recon_geometry='truth'"])
+    assert (p.texture_recon, p.texture_recon_geometry) == ("l1", "truth")  # bare or quoted
     assert p.geometry_beta == 40.0 and isinstance(p.geometry_beta, float)
     assert p.warmup_steps == 0 and p.name == "cpu"
     assert p.geometry.dilations == (2, 2) and p.geometry.head_channels[2] == (16, 8)
@@ -817,10 +819,12 @@ def test_the_d_and_the_g_step_share_one_generator_pass(phase_name, one_thread):
         torch.testing.assert_close(a, b, rtol=1e-5, atol=1e-6)
 
 
-def test_a_preset_can_replace_the_categorys_texture_weights(one_thread):
+def _texture_start() -> tuple:
+    """What a texture phase starts from in the tests below: the building category, one process,
+    a crop sampler over two styles, and a smoke geometry generator's state that fills its
+    whole output (untrained, it fills nothing: no surface for colours to be on)."""
     from shaddr_core.train.ddp import Dist
     from shaddr_core.train.geometry import GeometryPhase
-    from shaddr_core.train.texture import TexturePhase, image_masks
 
     category = get_category("building")
     d = Dist(0, 1, torch.device("cpu"))
@@ -830,10 +834,16 @@ def test_a_preset_can_replace_the_categorys_texture_weights(one_thread):
                           device=torch.device("cpu"))
     torch.manual_seed(0)
     geometry = GeometryPhase(PRESETS["smoke"], category, 2, d)
-    with torch.no_grad():  # untrained, it fills nothing: no surface for colours to be on
+    with torch.no_grad():
         geometry.generator.outputs["to_fine"].bias += 1.0
-    state = geometry.models_state()
     sampler.halo = geometry.halo
+    return category, d, sampler, geometry.models_state()
+
+
+def test_a_preset_can_replace_the_categorys_texture_weights(one_thread):
+    from shaddr_core.train.texture import TexturePhase, image_masks
+
+    category, d, sampler, state = _texture_start()
     real, fake_in = sampler.style(1), sampler.content()
 
     def weighted_losses(alpha: float | None, beta: float | None) -> tuple[float, float]:
@@ -855,6 +865,38 @@ def test_a_preset_can_replace_the_categorys_texture_weights(one_thread):
     g2, _ = weighted_losses(2.0, 10.0)
     assert g1 != g0 and g2 - g0 == pytest.approx(2 * (g1 - g0), rel=1e-4)  # global + alpha style
     assert r10 > 0 and r20 == pytest.approx(2 * r10, rel=1e-5)
+
+
+def test_texture_reconstruction_renders_on_the_chosen_geometry(one_thread):
+    from shaddr_core.losses import reconstruction_loss
+    from shaddr_core.render import render
+    from shaddr_core.train.texture import TexturePhase
+
+    category, d, sampler, state = _texture_start()  # a full geometry, unlike the exemplar's
+    crop = sampler.style(1)
+
+    def loss_and_expected(on: str) -> tuple[float, dict[str, float]]:
+        preset = replace(PRESETS["smoke"], texture_recon_geometry=on)
+        torch.manual_seed(1)
+        phase = TexturePhase(preset, category, 2, d, state)
+        geo, rgb = phase._generate(phase.model_ddp, crop.coarse, crop.level, crop.style)
+        expected = {}
+        for name, shape in (("generated", geo), ("truth", crop.target_fine)):
+            expected[name] = float(sum(
+                reconstruction_loss(render(shape, rgb, v).rgb,
+                                    render(crop.target_fine, crop.colors, v).rgb,
+                                    preset.texture_recon) for v in phase.views))
+        phase.update = lambda optimizer, loss: None
+        return phase._recon_step(crop), expected
+
+    generated, expected = loss_and_expected("generated")
+    truth, _ = loss_and_expected("truth")
+    assert expected["generated"] != pytest.approx(expected["truth"])  # the geometries differ
+    assert generated == pytest.approx(expected["generated"], rel=1e-5)
+    assert truth == pytest.approx(expected["truth"], rel=1e-5)
+    with pytest.raises(ValueError, match="texture_recon_geometry"):
+        TexturePhase(replace(PRESETS["smoke"], texture_recon_geometry="mesh"), category, 2, d,
+                     state)
 
 
 @pytest.mark.parametrize("half_recon", [False, True])
@@ -984,7 +1026,8 @@ def test_a_preset_can_replace_the_categorys_geometry_weights(one_thread):
     assert replace(PRESETS["cpu-multi-recon-abx8-ema-single"], name=x8.name,
                    multiresolution=True) == x8
     old = {k: v for k, v in PRESETS["cpu-multi-recon"].to_dict().items()
-           if k not in ("geometry_alpha", "geometry_beta", "texture_alpha", "texture_beta")}
+           if k not in ("geometry_alpha", "geometry_beta", "texture_alpha", "texture_beta",
+                        "texture_recon_geometry")}
     assert TrainPreset.from_dict(old) == PRESETS["cpu-multi-recon"]  # from before the fields
 
 

@@ -79,6 +79,11 @@ class TrainPreset:
     texture_recon: str = "l2"
     """Distance of the texture reconstruction term: "l2" (the paper's) or "l1"
     (``losses.reconstruction_loss``)."""
+    texture_recon_geometry: str = "generated"
+    """The geometry the texture reconstruction term renders the generated colours on:
+    "generated" (the paper's: the frozen geometry generator's output, whose openings need not
+    be where the exemplar's are, so a pixel compares a pier's colour with a window's) or
+    "truth" (the exemplar's own geometry: each colour is compared where it belongs)."""
     lr: float = 1e-4
     """Adam learning rate of every optimizer (codes included)."""
     ema: float = 0.0
@@ -390,12 +395,15 @@ _KINDS = {"int": int, "float": float, "bool": bool, "str": str, "tuple": tuple}
 
 def _parse_value(key: str, text: str, annotation: str) -> object:
     """``text`` as a Python literal of the field's declared type (``annotation``, e.g.
-    "float | None"); an int may stand for a float."""
+    "float | None"); an int may stand for a float, and a string field takes bare text
+    (``texture_recon=l1``)."""
+    names = [a.strip() for a in annotation.split("|")]
     try:
         value = _tuples(ast.literal_eval(text))
     except (ValueError, SyntaxError):
+        if names[0] == "str":
+            return text
         raise ValueError(f"--set {key}: {text!r} is not a Python literal") from None
-    names = [a.strip() for a in annotation.split("|")]
     if value is None and "None" in names:
         return value
     kind = _KINDS.get(names[0].split("[")[0])

@@ -5,7 +5,8 @@ from the same style index. Generated colours are seen only through the different
 renderer: each view's first-hit image (RGB + alpha) of the generated geometry. One iteration:
 a discriminator step over all views, a generator step on the same generated crop (sum over
 views of global + alpha * style), then reconstruction steps (the rendered views of a style's
-own crop, weight beta). Both weights are the category's unless the preset replaces them
+own crop, weight beta; on the generated geometry, or with ``texture_recon_geometry`` "truth"
+on the style's own). Both weights are the category's unless the preset replaces them
 (``texture_alpha``, ``texture_beta``).
 """
 
@@ -77,6 +78,9 @@ class TexturePhase(Phase):
         self.alpha = category.alpha_texture if preset.texture_alpha is None \
             else preset.texture_alpha
         self.beta = category.beta if preset.texture_beta is None else preset.texture_beta
+        if preset.texture_recon_geometry not in ("generated", "truth"):
+            raise ValueError(f"texture_recon_geometry: {preset.texture_recon_geometry!r} is "
+                             "neither 'generated' nor 'truth'")
         self.views = views_for(category.symmetric)
         self.geometry = GeometryGenerator(preset.geometry, preset.multiresolution)
         self.geometry.load_state_dict(geometry_models["geometry_generator"])
@@ -149,6 +153,8 @@ class TexturePhase(Phase):
 
     def _recon_step(self, crop: Crop) -> float:
         geo, rgb = self._generate(self.model_ddp, crop.coarse, crop.level, crop.style)
+        if self.preset.texture_recon_geometry == "truth":
+            geo = crop.target_fine
         loss = crop.coarse.new_zeros(())
         for v in self.views:
             target = render(crop.target_fine, crop.colors, v).rgb
