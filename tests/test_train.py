@@ -881,11 +881,12 @@ def test_texture_reconstruction_renders_on_the_chosen_geometry(one_thread):
         phase = TexturePhase(preset, category, 2, d, state)
         geo, rgb = phase._generate(phase.model_ddp, crop.coarse, crop.level, crop.style)
         expected = {}
-        for name, shape in (("generated", geo), ("truth", crop.target_fine)):
-            expected[name] = float(sum(
-                reconstruction_loss(render(shape, rgb, v).rgb,
-                                    render(crop.target_fine, crop.colors, v).rgb,
-                                    preset.texture_recon) for v in phase.views))
+        with torch.no_grad():
+            for name, shape in (("generated", geo), ("truth", crop.target_fine)):
+                expected[name] = float(sum(
+                    reconstruction_loss(render(shape, rgb, v).rgb,
+                                        render(crop.target_fine, crop.colors, v).rgb,
+                                        preset.texture_recon) for v in phase.views))
         phase.update = lambda optimizer, loss: None
         return phase._recon_step(crop), expected
 
