@@ -245,15 +245,14 @@ def score_output(out: Output, coarse: np.ndarray, gt: Output, style: int,
                  settings: EvalSettings,
                  patches: metrics.PatchScores | None = None,
                  others: tuple[np.ndarray, int] | None = None,
-                 palette: metrics.Palette | None = None) -> tuple[dict,
-                                                                      metrics.PatchScores]:
+                 truth: TruthColors | None = None) -> tuple[dict, metrics.PatchScores]:
     """All per-output figures of ``out`` (made in style index ``style``), and its patch scores.
 
     coarse : (k, k, k) bool input; gt : the ground truth; style_hists : (S, B)
     patches : the output's patch scores when already known (outputs with the same geometry)
     others : how many of the other styles' truths fill each voxel, and how many there are
         (``metrics.style_detail_scores``); None leaves the style figures out
-    palette : the truth's surface palette when already made (``metrics.color_palette``)
+    truth : ``truth_colors(gt)`` when already made (the same truth scores every method)
     """
     if patches is None:
         patches = metrics.score_patches(out.occupancy, bank, settings.n_patches,
@@ -279,7 +278,7 @@ def score_output(out: Output, coarse: np.ndarray, gt: Output, style: int,
         "texture_nearest": nearest,
         "texture_error": colors.error,
         "texture_contrast": colors.contrast,
-        **palette_figures(out, gt, palette),
+        **palette_figures(out, truth if truth is not None else truth_colors(gt)),
     }
     return row, patches
 
@@ -288,14 +287,26 @@ MISSING_SHARE = 0.05
 """The least share of the truth's surface whose colour, lost, an output row names."""
 
 
-def palette_figures(out: Output, gt: Output, palette: metrics.Palette | None) -> dict:
+@dataclass(frozen=True)
+class TruthColors:
+    """A ground truth's surface colours ((n, 3) uint8) and their palette, made once per truth."""
+
+    colors: np.ndarray
+    palette: metrics.Palette
+
+
+def truth_colors(gt: Output) -> TruthColors:
+    colors = surface_colors(gt)
+    return TruthColors(colors, metrics.color_palette(colors))
+
+
+def palette_figures(out: Output, truth: TruthColors) -> dict:
     """``palette_recall``, and ``palette_missing``: the truth's colour that ``out`` lacks most
     ("#rrggbb"), or None when it lacks less than ``MISSING_SHARE`` of the truth's surface."""
-    truth = surface_colors(gt)
-    lost = metrics.palette_missing(surface_colors(out), truth, palette)
-    worst = int(lost.shares.argmax()) if len(lost.shares) else None
-    named = worst is not None and lost.shares[worst] >= MISSING_SHARE
-    return {"palette_recall": 1.0 - float(lost.shares.sum()),
+    lost = metrics.palette_missing(surface_colors(out), truth.colors, truth.palette)
+    worst = int(lost.lost.argmax())
+    named = lost.lost[worst] >= MISSING_SHARE
+    return {"palette_recall": lost.recall,
             "palette_missing": _hex(lost.colors[worst]) if named else None}
 
 
@@ -303,16 +314,27 @@ def _hex(rgb: np.ndarray) -> str:
     return "#" + "".join(f"{int(round(c)):02x}" for c in rgb)
 
 
+def _rgb(hex_color: str) -> np.ndarray:
+    return np.array([int(hex_color[i:i + 2], 16) for i in (1, 3, 5)], np.float64)
+
+
 def missing_colors(rows: list[dict]) -> list[list]:
-    """[style, the mean of its outputs' missing colours ("#rrggbb"), outputs] for every style
-    with outputs that lack a colour of their truth (``palette_figures``), most first."""
-    by: dict[str, list[list[int]]] = {}
+    """[style, colour ("#rrggbb"), outputs] for each colour that outputs of a style lack
+    (``palette_figures``), most first: a style's missing colours grouped with the first of a
+    group within ``metrics.PALETTE_RADIUS``, each group named by its mean."""
+    groups: list[tuple[str, list[np.ndarray]]] = []
     for r in rows:
-        if r.get("palette_missing"):
-            by.setdefault(r["style"], []).append([int(r["palette_missing"][i:i + 2], 16)
-                                                  for i in (1, 3, 5)])
-    return [[s, _hex(np.mean(c, axis=0)), len(c)]
-            for s, c in sorted(by.items(), key=lambda kv: -len(kv[1]))]
+        if not r.get("palette_missing"):
+            continue
+        rgb = _rgb(r["palette_missing"])
+        for style, members in groups:
+            if style == r["style"] and np.linalg.norm(members[0] - rgb) <= metrics.PALETTE_RADIUS:
+                members.append(rgb)
+                break
+        else:
+            groups.append((r["style"], [rgb]))
+    groups.sort(key=lambda g: -len(g[1]))
+    return [[s, _hex(np.mean(m, axis=0)), len(m)] for s, m in groups]
 
 
 def _summary(rows: list[dict]) -> dict:
@@ -358,7 +380,7 @@ def run_evaluation(category: Category, shapes: list[EvalShape], styles: list[Sty
             outputs = {method: make(shape.coarse, t) for method, make in models.items()}
             outputs["nearest"] = Output(plain, np.broadcast_to(means[t], (*plain.shape, 3)))
             outputs["ground_truth"] = truth = Output(gt.occupancy, gt.colors)
-            palette = metrics.color_palette(surface_colors(truth))
+            gt_colors = truth_colors(truth)
             geometry = {"nearest": "nearest", "ground_truth": t}
             if len(styles) > 1:
                 previous = (t - 1) % len(styles)
@@ -369,7 +391,7 @@ def run_evaluation(category: Category, shapes: list[EvalShape], styles: list[Sty
                 key = geometry.get(method)
                 row, patches = score_output(out, shape.coarse, truth, t, bank,
                                             style_hists, category.symmetric, settings,
-                                            known.get(key), others, palette)
+                                            known.get(key), others, gt_colors)
                 if key is not None:
                     known[key] = patches
                 row = {"method": method, "content": shape.index, "style": style.name, **row,
@@ -530,10 +552,10 @@ def format_table(result: dict, per_style: tuple[str, ...] = ()) -> str:
                  f"{result['seconds']:.0f} s")
     for key, what in (("confusions", "looks most like another style (Div-IoU)"),
                       ("texture_confusions", "colours nearest another style's"),
-                      ("missing_colors", f"lacks a colour of the truth (>= {MISSING_SHARE:.0%} "
-                                         "of its surface)")):
+                      ("missing_colors", f"lacks a colour of its truth (>= {MISSING_SHARE:.0%} "
+                                         "of the truth's surface)")):
         for method, pairs in result.get(key, {}).items():
-            if pairs and method not in ("nearest", "wrong_style"):  # no style of their own
+            if pairs and method not in ("nearest", "wrong_style"):  # baselines, not models
                 lines.append(f"{method}: {what}: " + ", ".join(
                     f"{own} -> {like} x{n}" for own, like, n in pairs))
     exemplars = result.get("exemplars")

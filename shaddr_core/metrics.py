@@ -757,10 +757,30 @@ class Palette:
     shares: np.ndarray
 
 
+@dataclass
+class MissingColors:
+    """What an output lacks of its truth's palette.
+
+    colors : (k, 3) float64 RGB, the truth's palette colours that can be measured (a truth
+        voxel lies within the radius of each)
+    lost : (k,) float64: each colour's share of those colours' surface times the part of it the
+        output misses; ``recall`` = 1 - their sum
+    """
+
+    colors: np.ndarray
+    lost: np.ndarray
+
+    @property
+    def recall(self) -> float:
+        return 1.0 - float(self.lost.sum())
+
+
 def _check_colors(colors: np.ndarray, name: str) -> np.ndarray:
     colors = np.asarray(colors)
     if colors.ndim != 2 or colors.shape[1] != 3:
         raise GridError(f"{name}: expected (n, 3) colours, got {colors.shape}")
+    if colors.dtype != np.uint8:
+        raise GridError(f"{name}: expected uint8 colours (0-255), got {colors.dtype}")
     return colors.astype(np.float64)
 
 
@@ -768,15 +788,17 @@ def color_palette(colors: np.ndarray, size: int = PALETTE_SIZE, iterations: int 
     """The k-means palette of some colours (e.g. a truth's surface voxels), deterministic: the
     clusters start at the mean colours of the ``size`` fullest histogram bins.
 
-    colors : (n, 3) uint8 -> at most ``size`` colours (fewer when fewer bins are filled; none
-    for no colours)
+    colors : (n, 3) uint8 -> at most ``size`` colours (fewer when fewer bins are filled or a
+    cluster empties; none for no colours)
     """
     x = _check_colors(colors, "color_palette")
+    if size < 1:
+        raise GridError(f"color_palette: size must be at least 1, got {size}")
     if not len(x):
         return Palette(np.zeros((0, 3)), np.zeros(0))
     q = x.astype(np.int64) * HISTOGRAM_BINS // 256
     bins = (q[:, 0] * HISTOGRAM_BINS + q[:, 1]) * HISTOGRAM_BINS + q[:, 2]
-    filled, label = np.unique(bins, return_inverse=True)
+    _, label = np.unique(bins, return_inverse=True)
     counts = np.bincount(label)
     start = np.argsort(-counts, kind="stable")[:size]
     centres = np.stack([x[label == b].mean(axis=0) for b in start])
@@ -808,19 +830,26 @@ def palette_presence(colors: np.ndarray, palette: Palette,
 
 
 def palette_missing(out_colors: np.ndarray, gt_colors: np.ndarray,
-                    palette: Palette | None = None, radius: float = PALETTE_RADIUS) -> Palette:
-    """What the output lacks of the truth's palette: its colours, with as shares their share of
-    the truth times the part the output misses. The output earns full credit for a colour with
-    half the truth's amount of it, and its part below (both counted within ``radius``).
-    1 - the shares' sum is the palette recall: 1 = no colour missing or scarce; a colour the
-    output lacks costs its whole share.
+                    palette: Palette | None = None, radius: float = PALETTE_RADIUS
+                    ) -> MissingColors:
+    """What the output lacks of the truth's palette. Each palette colour weighs its share of
+    the truth; the output earns full credit for it with half the truth's amount of it and its
+    part below (both amounts counted within ``radius``), so recall 1 = no colour missing or
+    scarce, and a colour the output lacks costs its whole share. A diffuse cluster, whose
+    colour no truth voxel lies within ``radius`` of, cannot be measured: the other colours'
+    shares are taken over their own sum.
 
     out_colors, gt_colors : (n, 3) / (m, 3) uint8 surface colours; palette : the truth's
     ``color_palette`` when already made
+    Raises GridError when no palette colour can be measured (e.g. an empty truth surface).
     """
     palette = palette if palette is not None else color_palette(gt_colors)
     out = palette_presence(out_colors, palette, radius)
     gt = palette_presence(gt_colors, palette, radius)
-    credit = np.minimum(1.0, 2 * out / np.maximum(gt, 1e-12))
-    credit[gt == 0] = 1.0  # a diffuse cluster: no colour of its own to miss
-    return Palette(palette.colors, palette.shares * (1.0 - credit))
+    measured = gt > 0
+    if not measured.any():
+        raise GridError("palette_missing: no colour of the truth's palette has truth colours "
+                        f"within {radius:g} RGB units (an empty or scattered truth surface)")
+    shares = palette.shares[measured] / palette.shares[measured].sum()
+    credit = np.minimum(1.0, 2 * out[measured] / gt[measured])
+    return MissingColors(palette.colors[measured], shares * (1.0 - credit))

@@ -201,8 +201,18 @@ def test_format_table_shows_each_metric_for_each_method(result):
     assert lines[-2].startswith("ablation: colours nearest another style's: ")
     assert all("a -> b x2" in ln and "b -> a x2" in ln for ln in lines[-3:-1])
     # each swapped output lacks its truth's main colour: a's red, b's blue
-    assert lines[-1].startswith("ablation: lacks a colour of the truth (>= 5% of its surface): ")
+    assert lines[-1].startswith("ablation: lacks a colour of its truth (>= 5% of the truth's "
+                                "surface): ")
     assert "a -> #c82828 x2" in lines[-1] and "b -> #2828c8 x2" in lines[-1]
+
+
+def test_missing_colours_are_grouped_by_colour_within_a_style():
+    rows = [{"style": "a", "palette_missing": c}
+            for c in ("#c82828", "#2828c8", "#ca2a26", "#c62826", None)]
+    rows.append({"style": "b", "palette_missing": "#c82828"})
+    assert E.missing_colors(rows) == [["a", "#c82927", 3], ["a", "#2828c8", 1],
+                                      ["b", "#c82828", 1]]
+    assert E.missing_colors([{"style": "a", "palette_missing": None}]) == []
 
 
 def test_exemplar_scores_are_the_paired_figures_on_the_styles_own_shapes():

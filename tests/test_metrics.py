@@ -373,24 +373,31 @@ def test_a_palette_finds_the_main_colours_and_their_shares():
     np.testing.assert_allclose(palette.shares[order], [0.3, 0.7])
     np.testing.assert_allclose(palette.colors[order], [[150, 60, 50], [225, 210, 180]], atol=2)
     again = M.color_palette(colors[::-1], size=2)  # deterministic, whatever the order
-    np.testing.assert_allclose(np.sort(again.shares), palette.shares[order])
-    assert len(M.color_palette(colors[300:], size=8).colors) <= 8
+    np.testing.assert_allclose(again.shares[np.argsort(again.shares)], palette.shares[order])
+    np.testing.assert_allclose(again.colors[np.argsort(again.shares)], palette.colors[order])
+    creams = M.color_palette(colors[300:], size=8)  # one colour with noise, split up
+    assert creams.shares.sum() == pytest.approx(1.0)
+    assert np.abs(creams.colors - [225, 210, 180]).max() <= 8
     empty = M.color_palette(np.zeros((0, 3), np.uint8))
     assert empty.colors.shape == (0, 3) and empty.shares.sum() == 0
     with pytest.raises(GridError, match="color_palette"):
         M.color_palette(colors[:, :2])
+    with pytest.raises(GridError, match="uint8"):
+        M.color_palette(colors / 255.0)  # colours in [0, 1] would all be one black
+    with pytest.raises(GridError, match="size"):
+        M.color_palette(colors, size=0)
 
 
 def _recall(out, gt, palette=None) -> float:
-    return 1.0 - float(M.palette_missing(out, gt, palette).shares.sum())
+    return M.palette_missing(out, gt, palette).recall
 
 
 def test_palette_recall_names_a_lost_colour():
     brick, cream = (150, 60, 50), (225, 210, 180)
     truth = np.array([brick] * 30 + [cream] * 70, np.uint8)
     lost = M.palette_missing(np.array([cream] * 50, np.uint8), truth)
-    np.testing.assert_allclose(lost.colors[lost.shares.argmax()], brick)
-    assert lost.shares.max() == pytest.approx(0.3)
+    np.testing.assert_allclose(lost.colors[lost.lost.argmax()], brick)
+    assert lost.lost.max() == pytest.approx(0.3)
     assert _recall(truth, truth) == 1.0
     assert _recall(np.array([cream] * 50, np.uint8), truth) == pytest.approx(0.7)
     assert _recall(np.array([brick] * 50, np.uint8), truth) == pytest.approx(0.3)
@@ -404,9 +411,23 @@ def test_palette_recall_names_a_lost_colour():
     assert _recall(shaded, truth) == 1.0
     assert _recall((truth.astype(int) // 2).astype(np.uint8), truth) == 0.0
     assert _recall(np.zeros((0, 3), np.uint8), truth) == 0.0
-    assert _recall(truth, np.zeros((0, 3), np.uint8)) == 1.0  # nothing to recall
     # a colour split into two close clusters is not half missing
     two = M.Palette(np.array([[215, 210, 180], [235, 210, 180]], float), np.array([0.5, 0.5]))
     assert _recall(np.array([(215, 210, 180)] * 10, np.uint8),
-                            np.array([(215, 210, 180), (235, 210, 180)] * 5, np.uint8),
-                            two) == 1.0
+                   np.array([(215, 210, 180), (235, 210, 180)] * 5, np.uint8), two) == 1.0
+
+
+def test_palette_recall_leaves_out_a_colour_no_truth_voxel_has():
+    # half black, half light grey: a cluster at their mean has no truth voxel within 48, so it
+    # is left out instead of being recalled for free
+    truth = np.array([(0, 0, 0)] * 50 + [(200, 200, 200)] * 50, np.uint8)
+    blend = M.Palette(np.array([[0, 0, 0], [100, 100, 100]], float), np.array([0.25, 0.75]))
+    black = np.array([(0, 0, 0)] * 10, np.uint8)
+    assert _recall(black, truth, blend) == 1.0
+    assert _recall(np.array([(200, 200, 200)] * 10, np.uint8), truth, blend) == 0.0
+    np.testing.assert_allclose(M.palette_missing(black, truth, blend).colors, [[0, 0, 0]])
+    one = M.color_palette(truth, size=1)  # the same blend, k-means' own
+    with pytest.raises(GridError, match="no colour of the truth's palette"):
+        M.palette_missing(black, truth, one)
+    with pytest.raises(GridError, match="empty or scattered"):
+        M.palette_missing(black, np.zeros((0, 3), np.uint8))

@@ -520,10 +520,14 @@ def test_override_preset_replaces_fields_and_names_bad_ones():
     assert p.geometry.dilations == (2, 2) and p.geometry.head_channels[2] == (16, 8)
     assert p.texture == cpu.texture and p.lr == cpu.lr
     assert TrainPreset.from_dict(p.to_dict()) == p  # what the checkpoint stores
+    with pytest.raises(ValueError, match="texture_recon_geometry: 'mesh'"):
+        replace(cpu, texture_recon_geometry="mesh")  # a preset is checked when it is made
     for bad, match in (("nope=1", "no such preset field"), ("warmup_steps=1.5", "expected int"),
                        ("augment=1", "expected bool"), ("lr", "FIELD=VALUE"),
                        ("geometry=1", "one of its fields"), ("geometry.nope=1", "no field"),
-                       ("geometry.dilations=(2,)", "equal length"), ("ema=x", "literal")):
+                       ("geometry.dilations=(2,)", "equal length"), ("ema=x", "literal"),
+                       ("texture_recon_geometry=turth", "'generated', 'truth'"),
+                       ("texture_recon=l3", "texture_recon: 'l3' is not one of")):
         with pytest.raises(ValueError, match=match):
             override_preset(cpu, [bad])
 
@@ -895,9 +899,6 @@ def test_texture_reconstruction_renders_on_the_chosen_geometry(one_thread):
     assert expected["generated"] != pytest.approx(expected["truth"])  # the geometries differ
     assert generated == pytest.approx(expected["generated"], rel=1e-5)
     assert truth == pytest.approx(expected["truth"], rel=1e-5)
-    with pytest.raises(ValueError, match="texture_recon_geometry"):
-        TexturePhase(replace(PRESETS["smoke"], texture_recon_geometry="mesh"), category, 2, d,
-                     state)
 
 
 @pytest.mark.parametrize("half_recon", [False, True])

@@ -13,6 +13,9 @@ from dataclasses import asdict, dataclass, field, fields, is_dataclass, replace
 
 from shaddr_core.nets import DiscriminatorConfig, GeneratorConfig
 
+CHOICES = {"texture_recon": ("l1", "l2"), "texture_recon_geometry": ("generated", "truth")}
+"""The preset fields that take one of a few words, and those words."""
+
 
 @dataclass(frozen=True)
 class TrainPreset:
@@ -104,6 +107,12 @@ class TrainPreset:
     """Styles in a preview image (columns)."""
     seed: int = 0
     """Seed of the weights and of the data sampling (each DDP rank offsets it)."""
+
+    def __post_init__(self) -> None:
+        for key, words in CHOICES.items():
+            if getattr(self, key) not in words:
+                raise ValueError(f"{key}: {getattr(self, key)!r} is not one of "
+                                 + ", ".join(repr(w) for w in words))
 
     def steps(self, phase: str) -> int:
         return self.geometry_steps if phase == "geometry" else self.texture_steps
@@ -433,7 +442,10 @@ def override_preset(preset: TrainPreset, assignments: list[str]) -> TrainPreset:
             if is_dataclass(current):
                 raise ValueError(f"--set {key}: set one of its fields, e.g. {key}."
                                  f"{fields(current)[0].name}=...")
-            preset = replace(preset, **{outer: _parse_value(key, text, top[outer].type)})
+            try:
+                preset = replace(preset, **{outer: _parse_value(key, text, top[outer].type)})
+            except ValueError as exc:
+                raise ValueError(f"--set {key}: {exc}") from None
             continue
         inners = {f.name: f for f in fields(current)} if is_dataclass(current) else {}
         if inner not in inners:

@@ -78,9 +78,6 @@ class TexturePhase(Phase):
         self.alpha = category.alpha_texture if preset.texture_alpha is None \
             else preset.texture_alpha
         self.beta = category.beta if preset.texture_beta is None else preset.texture_beta
-        if preset.texture_recon_geometry not in ("generated", "truth"):
-            raise ValueError(f"texture_recon_geometry: {preset.texture_recon_geometry!r} is "
-                             "neither 'generated' nor 'truth'")
         self.views = views_for(category.symmetric)
         self.geometry = GeometryGenerator(preset.geometry, preset.multiresolution)
         self.geometry.load_state_dict(geometry_models["geometry_generator"])
@@ -101,17 +98,23 @@ class TexturePhase(Phase):
                   style: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         """Frozen geometry (B, 1, ...) and generated colours (B, 3, ...) of a padded crop whose
         first row is ``level`` rows above the ground."""
-        gcode = self.geometry_codes(style)
         cut = self.halo - self.geometry.halo
+        with self.autocast(), torch.no_grad():
+            geo = self.geometry(_inner(coarse, cut), self.geometry_codes(style),
+                                level=level + cut)
+        return geo["fine"].float(), self._colors(model, coarse, level, style)
+
+    def _colors(self, model: nn.Module, coarse: torch.Tensor, level: int,
+                style: torch.Tensor) -> torch.Tensor:
+        """Generated colours (B, 3, ...) at the fine resolution (``_generate``)."""
+        own = self.halo - self.generator.halo
         with self.autocast():
-            with torch.no_grad():
-                geo = self.geometry(_inner(coarse, cut), gcode, level=level + cut)
-            own = self.halo - self.generator.halo
-            rgb = model(_inner(coarse, own), style, gcode, level=level + own)
+            rgb = model(_inner(coarse, own), style, self.geometry_codes(style),
+                        level=level + own)
         rgb = rgb[self.generator.output_name].float()
         if self.generator.output_name == "half":  # colours at K/2: each covers 2^3 voxels
             rgb = upsample2(rgb)
-        return geo["fine"].float(), rgb
+        return rgb
 
     def _images(self, geometry: torch.Tensor, colors: torch.Tensor) -> dict[str, torch.Tensor]:
         """Per view the discriminator input: RGB + alpha (B, 4, H, W)."""
@@ -152,9 +155,11 @@ class TexturePhase(Phase):
         return float(loss.detach())
 
     def _recon_step(self, crop: Crop) -> float:
-        geo, rgb = self._generate(self.model_ddp, crop.coarse, crop.level, crop.style)
         if self.preset.texture_recon_geometry == "truth":
             geo = crop.target_fine
+            rgb = self._colors(self.model_ddp, crop.coarse, crop.level, crop.style)
+        else:
+            geo, rgb = self._generate(self.model_ddp, crop.coarse, crop.level, crop.style)
         loss = crop.coarse.new_zeros(())
         for v in self.views:
             target = render(crop.target_fine, crop.colors, v).rgb
