@@ -527,9 +527,10 @@ def test_override_preset_replaces_fields_and_names_bad_ones():
                        ("geometry=1", "one of its fields"), ("geometry.nope=1", "no field"),
                        ("geometry.dilations=(2,)", "equal length"), ("ema=x", "literal"),
                        ("texture_recon_geometry=turth", "'generated', 'truth'"),
-                       ("texture_recon=l3", "texture_recon: 'l3' is not one of")):
-        with pytest.raises(ValueError, match=match):
+                       ("texture_recon=l3", "^--set texture_recon: 'l3' is not one of")):
+        with pytest.raises(ValueError, match=match) as error:
             override_preset(cpu, [bad])
+        assert str(error.value).count("--set") == 1
 
 
 def test_train_set_is_stored_in_the_run_and_kept_on_resume(data, tmp_path, one_thread, capsys):

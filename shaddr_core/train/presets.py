@@ -442,10 +442,11 @@ def override_preset(preset: TrainPreset, assignments: list[str]) -> TrainPreset:
             if is_dataclass(current):
                 raise ValueError(f"--set {key}: set one of its fields, e.g. {key}."
                                  f"{fields(current)[0].name}=...")
+            value = _parse_value(key, text, top[outer].type)
             try:
-                preset = replace(preset, **{outer: _parse_value(key, text, top[outer].type)})
-            except ValueError as exc:
-                raise ValueError(f"--set {key}: {exc}") from None
+                preset = replace(preset, **{outer: value})
+            except ValueError as exc:  # a word field's check names the field itself
+                raise ValueError(f"--set {exc}") from None
             continue
         inners = {f.name: f for f in fields(current)} if is_dataclass(current) else {}
         if inner not in inners:
