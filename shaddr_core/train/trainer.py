@@ -388,7 +388,12 @@ def train(job: TrainJob) -> Path:
     """Run ``job``; returns the checkpoint path. Raises ShaddrError subclasses for bad input."""
     d = ddp.setup(job.device)
     try:
-        return _train(job, d)
+        path = _train(job, d)
+        # No rank tears the group down while another may still talk to it: a rank aborted at
+        # exit once ("terminate called without an active exception"), in about 30 runs of the
+        # two-process test, which a closed gloo peer can cause.
+        ddp.barrier(d)
+        return path
     finally:
         ddp.shutdown(d)
 
