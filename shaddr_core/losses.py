@@ -62,6 +62,8 @@ def generator_gan_loss(
 L1_SCALE = 0.3
 """Weight of the L1 reconstruction: its gradient, 0.3 per unit, is L2's (twice the error) at an
 error of 0.15, about a trained texture generator's, so beta keeps its meaning."""
+NORMS = ("l1", "l2")
+"""The distances ``reconstruction_loss`` knows."""
 
 
 def reconstruction_loss(pred: torch.Tensor, target: torch.Tensor,
@@ -76,7 +78,7 @@ def reconstruction_loss(pred: torch.Tensor, target: torch.Tensor,
     if pred.shape != target.shape:
         raise ValueError(f"reconstruction: shapes differ: {tuple(pred.shape)} vs "
                          f"{tuple(target.shape)}")
-    if norm not in ("l1", "l2"):
+    if norm not in NORMS:
         raise ValueError(f"reconstruction: unknown norm {norm!r} (l1 or l2)")
     area = target[0, 0].numel()
     d = pred - target

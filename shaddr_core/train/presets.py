@@ -11,9 +11,10 @@ from __future__ import annotations
 import ast
 from dataclasses import asdict, dataclass, field, fields, is_dataclass, replace
 
+from shaddr_core.losses import NORMS
 from shaddr_core.nets import DiscriminatorConfig, GeneratorConfig
 
-CHOICES = {"texture_recon": ("l1", "l2"), "texture_recon_geometry": ("generated", "truth")}
+CHOICES = {"texture_recon": NORMS, "texture_recon_geometry": ("generated", "truth")}
 """The preset fields that take one of a few words, and those words."""
 
 
