@@ -99,8 +99,11 @@ def _add_train(sub) -> None:
     p.add_argument("--init", type=Path, default=None, metavar="RUN",
                    help="start a new run from another run's checkpoint (weights, optimizers, "
                         "steps) under --preset, whose weight shapes must match: a fine-tune, "
-                        "e.g. cpu -> cpu-wide; or from a model file (generators only, new "
-                        "discriminators and optimizers), e.g. checkpoints/building/ablation; "
+                        "e.g. cpu -> cpu-wide; or be wider (its generator's channels copied, "
+                        "a new generator optimizer), e.g. cpu-multi-recon-abx8-ema -> "
+                        "cpu-multi-recon-abx8-ema-coarse2x; or from a model file (generators "
+                        "only, new discriminators and optimizers), e.g. "
+                        "checkpoints/building/ablation; "
                         "a folder's model.pt adds the phases its checkpoint.pt lacks")
     p.add_argument("--set", action="append", default=[], metavar="FIELD=VALUE",
                    help="replace one field of the preset, a Python literal, e.g. "

@@ -406,6 +406,17 @@ def test_the_wide_recipe_is_the_shipped_recipe_on_the_wide_backbone():
                    name=wide.name, multiresolution=True) == wide
 
 
+def test_the_coarse2x_recipe_is_the_shipped_recipe_with_a_wider_coarse_half():
+    shipped = PRESETS["cpu-multi-recon-abx8-ema"]
+    broad = PRESETS["cpu-multi-recon-abx8-ema-coarse2x"]
+    assert broad.geometry.backbone_channels == (64, 256)
+    assert broad.geometry.head_channels[0] == (128, 64)
+    assert broad.geometry.head_channels[1:] == shipped.geometry.head_channels[1:]
+    assert replace(broad, name=shipped.name, geometry=shipped.geometry) == shipped
+    assert replace(PRESETS["cpu-multi-recon-abx8-ema-coarse2x-single"], name=broad.name,
+                   multiresolution=True) == broad
+
+
 def _orientations(grid: np.ndarray) -> list[np.ndarray]:
     return [orient([grid], t, m)[0] for t in range(4) for m in (False, True)]
 
@@ -606,8 +617,8 @@ def test_init_fine_tunes_a_run_under_a_preset_with_the_same_weight_shapes(data, 
     # the source run is left as it was
     assert load_checkpoint(src / "checkpoint.pt")["phases"]["geometry"]["step"] == 4
 
-    other = replace(old, geometry=replace(old.geometry, backbone_channels=(16,)))
-    with pytest.raises(CheckpointError, match="geometry generator's weights do not fit"):
+    other = replace(old, geometry=replace(old.geometry, backbone_channels=(4,)))
+    with pytest.raises(CheckpointError, match="weights do not fit .* no layer may get narrower"):
         train(TrainJob(get_category("building"), other, "geometry", tmp_path / "bad",
                        data / "content", data / "styles", steps=6, init=src))
     assert not (tmp_path / "bad" / "checkpoint.pt").exists()
@@ -661,6 +672,53 @@ def test_init_adds_a_height_input_that_starts_from_the_same_outputs(data, tmp_pa
     train(TrainJob(cat, tall, "texture", new, data / "content", data / "styles", steps=3,
                    resume=True))
     assert load_checkpoint(new / "checkpoint.pt")["phases"]["texture"]["step"] == 3
+
+
+def test_init_widens_a_runs_generator_from_about_the_same_outputs(data, tmp_path, one_thread,
+                                                                  caplog):
+    from shaddr_core.train.trainer import WIDEN_NOISE, TrainJob, train
+    from shaddr_core.train.widen import widen_state
+
+    cat = get_category("building")
+    old = replace(PRESETS["smoke"], name="smoke-ema", ema=0.9, geometry_steps=4, texture_steps=2)
+    src = tmp_path / "src"
+    train(TrainJob(cat, old, "all", src, data / "content", data / "styles"))
+    wide = replace(old, name="smoke-broad", geometry=replace(
+        old.geometry, backbone_channels=(12,), head_channels=((16, 8), (8, 8), (4, 4))))
+
+    # at learning rate 0 the run keeps the widened trained weights: those of the source
+    still = tmp_path / "still"
+    with caplog.at_level("INFO"):
+        train(TrainJob(cat, replace(wide, lr=0.0, ema=0.0), "geometry", still, data / "content",
+                       data / "styles", steps=5, init=src))
+    assert "generator widened from backbone (8,)" in caplog.text
+    assert "a new generator optimizer" in caplog.text
+    source = load_checkpoint(src / "checkpoint.pt")["phases"]["geometry"]
+    trained = source["training"]["trained"]["geometry_generator"]
+    kept = load_checkpoint(still / "checkpoint.pt")["phases"]["geometry"]
+    expected = widen_state(trained, old.geometry, wide.geometry, WIDEN_NOISE, wide.seed)
+    assert _all_tensors_equal(kept["models"]["geometry_generator"], expected)  # no average
+    before = GeometryGenerator(old.geometry)
+    before.load_state_dict(trained)
+    after = load_model(still / "model.pt").geometry
+    assert after.cfg == wide.geometry
+    crops, _ = _whole_style_crops(data, after.halo)
+    codes = source["training"]["trained"]["geometry_codes"]["table"]
+    with torch.no_grad():
+        for c in crops:
+            a = before(c.coarse, codes[c.style])["fine"]
+            b = after(c.coarse, codes[c.style])["fine"]
+            assert 0 < (a - b).abs().mean() < 0.05 * a.abs().mean()
+
+    # training goes on, the averaged generator widened too, with an optimizer that fits
+    new = tmp_path / "new"
+    train(TrainJob(cat, wide, "geometry", new, data / "content", data / "styles", steps=7,
+                   init=src))
+    ckpt = load_checkpoint(new / "checkpoint.pt")
+    assert ckpt["phases"]["geometry"]["step"] == 7
+    model = load_model(new / "model.pt")
+    assert model.geometry.cfg == wide.geometry
+    assert model.texture is not None  # the texture phase came along
 
 
 def test_init_from_a_model_file_brings_its_generators_with_new_discriminators(

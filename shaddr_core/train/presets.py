@@ -347,6 +347,24 @@ CPU_WIDE_MULTI_RECON_ABX8_EMA_SINGLE = replace(
     multiresolution=False,
 )
 
+CPU_MULTI_RECON_ABX8_EMA_COARSE2X = replace(
+    CPU_MULTI_RECON_ABX8_EMA,
+    # ``cpu-multi-recon-abx8-ema`` with twice the channels in the coarse half of the geometry
+    # generator (the backbone and the first x2 stage, 4x their weights), which carved more of
+    # the truth's recesses in a trial of reconstruction alone (checkpoints/README.md, session
+    # 33). ``--init`` from the narrower run copies its channels (``train.widen``).
+    name="cpu-multi-recon-abx8-ema-coarse2x",
+    geometry=replace(_CPU_GEOMETRY, backbone_channels=(64, 256),
+                     head_channels=((128, 64), *_CPU_GEOMETRY.head_channels[1:])),
+)
+
+CPU_MULTI_RECON_ABX8_EMA_COARSE2X_SINGLE = replace(
+    CPU_MULTI_RECON_ABX8_EMA_COARSE2X,
+    # The single-resolution ablation of ``cpu-multi-recon-abx8-ema-coarse2x``.
+    name="cpu-multi-recon-abx8-ema-coarse2x-single",
+    multiresolution=False,
+)
+
 _SMOKE_GENERATOR = GeneratorConfig(
     backbone_channels=(8,), dilations=(1,), head_channels=((8, 8), (8, 8), (4, 4))
 )
@@ -382,7 +400,8 @@ PRESETS: dict[str, TrainPreset] = {
                         CPU_MULTI_RECON_ABX4_SINGLE, CPU_MULTI_RECON_ABX8_EMA,
                         CPU_MULTI_RECON_ABX8_EMA_SINGLE, CPU_MULTI_RECON_ABX8_EMA_HEIGHT,
                         CPU_MULTI_RECON_ABX8_EMA_HEIGHT_SINGLE, CPU_WIDE_MULTI_RECON_ABX8_EMA,
-                        CPU_WIDE_MULTI_RECON_ABX8_EMA_SINGLE, SMOKE)}
+                        CPU_WIDE_MULTI_RECON_ABX8_EMA_SINGLE, CPU_MULTI_RECON_ABX8_EMA_COARSE2X,
+                        CPU_MULTI_RECON_ABX8_EMA_COARSE2X_SINGLE, SMOKE)}
 
 
 def get_preset(name: str) -> TrainPreset:

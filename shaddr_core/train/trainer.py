@@ -21,7 +21,7 @@ from tqdm import tqdm
 from shaddr_core.categories import Category
 from shaddr_core.errors import CheckpointError, ShaddrError, VoxelFileError
 from shaddr_core.formats.npz import load_coarse_npz, load_style
-from shaddr_core.nets import GeometryGenerator, TextureGenerator, bf16_supported
+from shaddr_core.nets import GeneratorConfig, GeometryGenerator, TextureGenerator, bf16_supported
 from shaddr_core.shapes import StyleShape
 from shaddr_core.style_library import list_styles
 from shaddr_core.train import ddp
@@ -46,6 +46,7 @@ from shaddr_core.train.monitor import LossLog, save_preview, view_image
 from shaddr_core.train.phase import Phase
 from shaddr_core.train.presets import TrainPreset
 from shaddr_core.train.texture import TexturePhase
+from shaddr_core.train.widen import widen_state, widening_problem
 from shaddr_core.voxels import bounding_box, crop_box, ground_row
 
 log = logging.getLogger(__name__)
@@ -292,6 +293,7 @@ def _init_checkpoint(job: TrainJob, style_names: list[str], main: bool) -> dict:
                          phase, model)
                 ckpt["phases"][phase] = state
     preset = job.preset
+    old = TrainPreset.from_dict(ckpt["preset"])
     builders = {"geometry": lambda: GeometryGenerator(preset.geometry, preset.multiresolution),
                 "texture": lambda: TextureGenerator(preset.texture)}
     for phase, state in ckpt["phases"].items():
@@ -302,10 +304,19 @@ def _init_checkpoint(job: TrainJob, style_names: list[str], main: bool) -> dict:
             log.info("%s phase: a height input added to the generator's first conv (zero "
                      "weights: the same outputs to start with)", phase)
             have = want
+        problem = None
         if want != have:
+            problem = widening_problem(getattr(old, phase), getattr(preset, phase))
+        if want != have and problem is None:
+            _widen(state, phase, getattr(old, phase), getattr(preset, phase), preset.seed)
+            log.info("%s phase: the generator widened from %s to %s (copied channels: about "
+                     "the same outputs to start with; a new generator optimizer)", phase,
+                     _widths(getattr(old, phase)), _widths(getattr(preset, phase)))
+            have = {k: v.shape for k, v in state["models"][f"{phase}_generator"].items()}
+        if want != have:
+            why = f" (and cannot be widened into them: {problem})" if problem else ""
             raise CheckpointError(path, f"its {phase} generator's weights do not fit the "
-                                        f"{preset.name} preset's networks")
-    old = TrainPreset.from_dict(ckpt["preset"])
+                                        f"{preset.name} preset's networks{why}")
     log.info("starting from %s (%s preset, %s) with the %s preset", path, old.name,
              ", ".join(f"{k} {v['step']}" for k, v in ckpt["phases"].items()), preset.name)
     _restart_changed_discriminators(ckpt, old, preset)
@@ -351,6 +362,29 @@ def _add_input_channels(state: dict, phase: str, keys: list[str], channels: int)
         for name in ("exp_avg", "exp_avg_sq"):
             if name in moments:
                 moments[name] = pad(moments[name])
+
+
+def _widen(state: dict, phase: str, have: GeneratorConfig, want: GeneratorConfig,
+           seed: int) -> None:
+    """Widen a phase's generator (averaged and trained alike, ``widen.widen_state``); its
+    optimizer's moments no longer fit and start anew."""
+    training = state["training"]
+    generators = [state["models"]]
+    if training.get("trained"):
+        generators.append(training["trained"])
+    for g in generators:
+        key = f"{phase}_generator"
+        g[key] = widen_state(g[key], have, want, WIDEN_NOISE, seed)
+    training["opt_g"] = None
+
+
+WIDEN_NOISE = 0.01
+"""Noise on a widened generator's copied channels, relative to each layer's weight spread:
+enough to set the copies apart, small enough to keep the outputs (``widen.widen_state``)."""
+
+
+def _widths(cfg: GeneratorConfig) -> str:
+    return f"backbone {cfg.backbone_channels}, head {cfg.head_channels}"
 
 
 def upgrade_preset(ckpt: dict, preset: TrainPreset, path: Path) -> TrainPreset:
