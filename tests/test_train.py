@@ -33,6 +33,7 @@ from shaddr_core.train.data import CropSampler, orient, prepare_style, share, st
 from shaddr_core.train.presets import PRESETS, TrainPreset, override_preset
 from shaddr_core.train.texture import image_masks, upsample2
 from shaddr_core.train.trainer import load_contents, train_command
+from shaddr_core.train.widen import widening_problem
 from shaddr_core.voxels import downsample_max
 
 REPO = Path(__file__).resolve().parent.parent
@@ -409,6 +410,7 @@ def test_the_wide_recipe_is_the_shipped_recipe_on_the_wide_backbone():
 def test_the_coarse2x_recipe_is_the_shipped_recipe_with_a_wider_coarse_half():
     shipped = PRESETS["cpu-multi-recon-abx8-ema"]
     broad = PRESETS["cpu-multi-recon-abx8-ema-coarse2x"]
+    assert widening_problem(shipped.geometry, broad.geometry) is None
     assert broad.geometry.backbone_channels == (64, 256)
     assert broad.geometry.head_channels[0] == (128, 64)
     assert broad.geometry.head_channels[1:] == shipped.geometry.head_channels[1:]

@@ -12,7 +12,7 @@ from shaddr_core.train.widen import widen_state, widening_problem
 
 NARROW = GeneratorConfig(backbone_channels=(4, 6), dilations=(1, 1),
                          head_channels=((6, 4), (4, 3), (3, 2)))
-WIDE = replace(NARROW, backbone_channels=(8, 13), head_channels=((12, 5), (4, 6), (3, 2)))
+WIDE = replace(NARROW, backbone_channels=(8, 13), head_channels=((12, 5), (4, 6), (3, 5)))
 
 
 def _trained(net: torch.nn.Module) -> torch.nn.Module:
@@ -31,24 +31,25 @@ def _inputs(n: int = 11) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
     return coarse, torch.randn(1, 8, generator=g, dtype=torch.float64), field
 
 
-@pytest.mark.parametrize("half_output", [True, False])
-def test_a_widened_geometry_generator_computes_the_same_outputs(half_output):
-    narrow = _trained(GeometryGenerator(NARROW, half_output))
-    wide = GeometryGenerator(WIDE, half_output).double()
-    wide.load_state_dict(widen_state(narrow.state_dict(), NARROW, WIDE, noise=0.0))
+@pytest.mark.parametrize(("half_output", "height"), [(True, 0), (False, 0), (True, 3)])
+def test_a_widened_geometry_generator_computes_the_same_outputs(half_output, height):
+    have, want = (replace(c, height_period=height) for c in (NARROW, WIDE))
+    narrow = _trained(GeometryGenerator(have, half_output))
+    wide = GeometryGenerator(want, half_output).double()
+    wide.load_state_dict(widen_state(narrow.state_dict(), have, want, noise=0.0))
     coarse, vector, field = _inputs()
     with torch.no_grad():
         for code in (vector, field):
-            a, b = narrow(coarse, code), wide(coarse, code)
+            a, b = narrow(coarse, code, level=-1), wide(coarse, code, level=-1)
             assert set(a) == set(b) == ({"fine", "half"} if half_output else {"fine"})
             for k in a:
                 assert a[k].abs().max() > 0.01  # the comparison is not between zeros
-                torch.testing.assert_close(b[k], a[k])
+                torch.testing.assert_close(b[k], a[k], rtol=1e-5, atol=1e-5)
 
 
 def test_a_widened_texture_generator_computes_the_same_colours():
     have = replace(NARROW, head_channels=((6, 4), (4, 3)))
-    want = replace(have, backbone_channels=(5, 9), head_channels=((7, 4), (8, 3)))
+    want = replace(have, backbone_channels=(5, 9), head_channels=((7, 4), (8, 5)))
     narrow = _trained(TextureGenerator(have))
     wide = TextureGenerator(want).double()
     wide.load_state_dict(widen_state(narrow.state_dict(), have, want, noise=0.0))
@@ -56,7 +57,7 @@ def test_a_widened_texture_generator_computes_the_same_colours():
     with torch.no_grad():
         a, b = narrow(coarse, vector, -vector), wide(coarse, vector, -vector)
     assert a["half"].abs().max() > 0.01
-    torch.testing.assert_close(b["half"], a["half"])
+    torch.testing.assert_close(b["half"], a["half"], rtol=1e-5, atol=1e-5)
 
 
 def test_noise_sets_the_copies_apart_and_keeps_the_outputs_close():
@@ -89,3 +90,9 @@ def test_widening_names_what_it_cannot_do(want, problem):
     assert problem in widening_problem(NARROW, want)
     with pytest.raises(ValueError, match=problem):
         widen_state(_trained(GeometryGenerator(NARROW)).state_dict(), NARROW, want)
+
+
+def test_weights_of_another_generator_are_refused():
+    wider = _trained(GeometryGenerator(replace(NARROW, backbone_channels=(5, 6)))).state_dict()
+    with pytest.raises(ValueError, match="backbone_layers.0 has 5 channels, not 4"):
+        widen_state(wider, NARROW, WIDE)

@@ -350,7 +350,7 @@ CPU_WIDE_MULTI_RECON_ABX8_EMA_SINGLE = replace(
 CPU_MULTI_RECON_ABX8_EMA_COARSE2X = replace(
     CPU_MULTI_RECON_ABX8_EMA,
     # ``cpu-multi-recon-abx8-ema`` with twice the channels in the coarse half of the geometry
-    # generator (the backbone and the first x2 stage, 4x their weights), which carved more of
+    # generator (the backbone and the first x2 stage, up to 4x their weights), which carved more of
     # the truth's recesses in a trial of reconstruction alone (checkpoints/README.md, session
     # 33). ``--init`` from the narrower run copies its channels (``train.widen``).
     name="cpu-multi-recon-abx8-ema-coarse2x",

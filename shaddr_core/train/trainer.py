@@ -305,10 +305,14 @@ def _init_checkpoint(job: TrainJob, style_names: list[str], main: bool) -> dict:
                      "weights: the same outputs to start with)", phase)
             have = want
         problem = None
-        if want != have:
+        changed = getattr(old, phase) != getattr(preset, phase)
+        if want != have and changed:
             problem = widening_problem(getattr(old, phase), getattr(preset, phase))
-        if want != have and problem is None:
-            _widen(state, phase, getattr(old, phase), getattr(preset, phase), preset.seed)
+        if want != have and changed and problem is None:
+            try:
+                _widen(state, phase, getattr(old, phase), getattr(preset, phase), preset.seed)
+            except ValueError as exc:
+                raise CheckpointError(path, f"its {phase} generator: {exc}") from None
             log.info("%s phase: the generator widened from %s to %s (copied channels: about "
                      "the same outputs to start with; a new generator optimizer)", phase,
                      _widths(getattr(old, phase)), _widths(getattr(preset, phase)))
@@ -364,6 +368,11 @@ def _add_input_channels(state: dict, phase: str, keys: list[str], channels: int)
                 moments[name] = pad(moments[name])
 
 
+WIDEN_NOISE = 0.01
+"""Noise on a widened generator's copied channels, relative to each layer's weight spread:
+enough to set the copies apart, small enough to keep the outputs (``widen.widen_state``)."""
+
+
 def _widen(state: dict, phase: str, have: GeneratorConfig, want: GeneratorConfig,
            seed: int) -> None:
     """Widen a phase's generator (averaged and trained alike, ``widen.widen_state``); its
@@ -378,12 +387,8 @@ def _widen(state: dict, phase: str, have: GeneratorConfig, want: GeneratorConfig
     training["opt_g"] = None
 
 
-WIDEN_NOISE = 0.01
-"""Noise on a widened generator's copied channels, relative to each layer's weight spread:
-enough to set the copies apart, small enough to keep the outputs (``widen.widen_state``)."""
-
-
 def _widths(cfg: GeneratorConfig) -> str:
+    """A generator's channels, for the log."""
     return f"backbone {cfg.backbone_channels}, head {cfg.head_channels}"
 
 

@@ -32,7 +32,8 @@ def widening_problem(have: GeneratorConfig, want: GeneratorConfig) -> str | None
     layers, dilations, input and output convs, and no layer narrower)."""
     if (have.dilations, have.out_width, have.height_period) != \
             (want.dilations, want.out_width, want.height_period):
-        return "dilations, output width and height input must stay the same"
+        return ("dilations, output width and height input must stay the same (a height input "
+                "is added by a second --init)")
     if [len(s) for s in have.head_channels] != [len(s) for s in want.head_channels]:
         return "the head must keep its stages and layers"
     pairs = zip(layer_channels(have), layer_channels(want), strict=True)
@@ -56,15 +57,22 @@ def widen_state(state: dict[str, torch.Tensor], have: GeneratorConfig, want: Gen
         layer's weight std (0: exactly the same outputs).
     seed : the noise's seed; the same seed widens a run's averaged and trained generators
         alike, so that their channels still correspond.
-    Raises ValueError when ``widening_problem`` names one.
+    Raises ValueError when ``widening_problem`` names one, or when ``state`` is not a
+    generator of config ``have``.
     """
     problem = widening_problem(have, want)
     if problem is not None:
         raise ValueError(f"cannot widen {have} into {want}: {problem}")
+    for prefix, old, transposed in layer_channels(have):
+        w = state.get(f"{prefix}.conv.weight")
+        if w is None or w.shape[1 if transposed else 0] != old:
+            found = "no such layer" if w is None else f"{w.shape[1 if transposed else 0]} channels"
+            raise ValueError(f"the weights are not of the generator to widen: {prefix} has "
+                             f"{found}, not {old}")
     rng = torch.Generator().manual_seed(seed)
     out = dict(state)
     previous: tuple[torch.Tensor, torch.Tensor] | None = None  # the last layer's copies
-    taps = {}  # a layer prefix -> its copies, for the output convs that read it
+    taps: dict[str, tuple[torch.Tensor, torch.Tensor]] = {}  # a layer -> its copies
     for (prefix, old, transposed), (_, new, _) in zip(layer_channels(have), layer_channels(want),
                                                      strict=True):
         in_dim, out_dim = (0, 1) if transposed else (1, 0)
@@ -73,14 +81,14 @@ def widen_state(state: dict[str, torch.Tensor], have: GeneratorConfig, want: Gen
         if previous is not None:
             w = _split_inputs(w, in_dim, *previous)
         source, counts = _copies(old, new)
-        w = w.index_select(out_dim, source).clone()
+        w = w.index_select(out_dim, source)
         extra = w.narrow(out_dim, old, new - old)
         if noise and new > old:
             extra += noise * spread * torch.randn(extra.shape, generator=rng, dtype=w.dtype)
         out[f"{prefix}.conv.weight"] = w
-        out[f"{prefix}.conv.bias"] = state[f"{prefix}.conv.bias"][source].clone()
+        out[f"{prefix}.conv.bias"] = state[f"{prefix}.conv.bias"][source]
         if f"{prefix}.code.weight" in state:
-            out[f"{prefix}.code.weight"] = state[f"{prefix}.code.weight"][source].clone()
+            out[f"{prefix}.code.weight"] = state[f"{prefix}.code.weight"][source]
         previous = taps[prefix] = (source, counts)
     # The output convs read the last layer ("fine") and the last of stage 2 ("half"); a
     # model without one of them has no weights for it.
