@@ -65,9 +65,10 @@ def widen_state(state: dict[str, torch.Tensor], have: GeneratorConfig, want: Gen
         raise ValueError(f"cannot widen {have} into {want}: {problem}")
     for prefix, old, transposed in layer_channels(have):
         w = state.get(f"{prefix}.conv.weight")
-        if w is None or w.shape[1 if transposed else 0] != old:
-            found = "no such layer" if w is None else f"{w.shape[1 if transposed else 0]} channels"
-            raise ValueError(f"the weights are not of the generator to widen: {prefix} has "
+        channels = None if w is None else w.shape[1 if transposed else 0]
+        if channels != old:
+            found = "is missing" if w is None else f"has {channels} channels"
+            raise ValueError(f"the weights are not of the generator to widen: {prefix} "
                              f"{found}, not {old}")
     rng = torch.Generator().manual_seed(seed)
     out = dict(state)
