@@ -712,7 +712,7 @@ def test_init_widens_a_runs_generator_from_about_the_same_outputs(data, tmp_path
             b = after(c.coarse, codes[c.style])["fine"]
             assert 0 < (a - b).abs().mean() < 0.05 * a.abs().mean()
 
-    # training goes on, the averaged generator widened too, with an optimizer that fits
+    # training goes on from the widened run, with a new generator optimizer that fits it
     new = tmp_path / "new"
     train(TrainJob(cat, wide, "geometry", new, data / "content", data / "styles", steps=7,
                    init=src))

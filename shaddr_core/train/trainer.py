@@ -356,10 +356,7 @@ def _add_input_channels(state: dict, phase: str, keys: list[str], channels: int)
         return torch.cat([w, extra], dim=1)
 
     training = state["training"]
-    generators = [state["models"][f"{phase}_generator"]]
-    if training.get("trained"):
-        generators.append(training["trained"][f"{phase}_generator"])
-    for g in generators:
+    for g in _generator_states(state, phase):
         g[FIRST_CONV] = pad(g[FIRST_CONV])
     if training.get("opt_g") is not None:
         moments = training["opt_g"]["state"].get(keys.index(FIRST_CONV), {})
@@ -377,14 +374,17 @@ def _widen(state: dict, phase: str, have: GeneratorConfig, want: GeneratorConfig
            seed: int) -> None:
     """Widen a phase's generator (averaged and trained alike, ``widen.widen_state``); its
     optimizer's moments no longer fit and start anew."""
-    training = state["training"]
-    generators = [state["models"]]
-    if training.get("trained"):
-        generators.append(training["trained"])
-    for g in generators:
-        key = f"{phase}_generator"
-        g[key] = widen_state(g[key], have, want, WIDEN_NOISE, seed)
-    training["opt_g"] = None
+    for g in _generator_states(state, phase):
+        g.update(widen_state(g, have, want, WIDEN_NOISE, seed))
+    state["training"]["opt_g"] = None
+
+
+def _generator_states(state: dict, phase: str) -> list[dict]:
+    """A phase's generator weights in a checkpoint: the averaged (or only) ones, and the
+    trained ones of a run with a moving average."""
+    trained = state["training"].get("trained")
+    return [state["models"][f"{phase}_generator"]] + \
+        ([trained[f"{phase}_generator"]] if trained else [])
 
 
 def _widths(cfg: GeneratorConfig) -> str:
