@@ -7,7 +7,10 @@ shapes) it times, through the same ``EditSession`` the app's worker runs:
 - ``edit_ms``: one 3x3x3 brush stroke to the updated mesh, incremental;
 - ``edit_full_ms``: the same edited grid regenerated in full;
 - ``full_cpu_ms``, ``edit_cpu_ms``: the process's CPU time (all threads) in those passes, and
-  ``load_average``: on a busy machine wall times grow, CPU times much less.
+  ``load_average``: on a busy machine wall times grow, CPU times much less;
+- ``cpu`` and ``cpu_bf16``: the CPU's model name and its native bf16 kernels ("amx",
+  "avx512_bf16" or "none"), which set the speed more than the core count: the shipped model's
+  whole shape takes about 0.8 s with AMX and 2.5 s with AVX-512 BF16 alone (README).
 
 Each figure is the median over shapes and repeats, after one untimed warm-up per shape (the
 first pass over a new input size prepares the convolution kernels). Timings do not depend on
@@ -20,6 +23,7 @@ from __future__ import annotations
 
 import logging
 import os
+import platform
 import resource
 import time
 from pathlib import Path
@@ -80,6 +84,28 @@ def brush_stroke(coarse: np.ndarray, size: int = BRUSH) -> tuple[np.ndarray, Box
     edited = coarse.copy()
     edited[x0:x0 + size, y:y + size, z:z + size] = value
     return edited, box
+
+
+def cpu_description(cpuinfo: str) -> dict:
+    """``cpu`` (model name) and ``cpu_bf16`` ("amx", "avx512_bf16" or "none") from the text of
+    ``/proc/cpuinfo`` (empty where there is none: then the name is ``platform.processor()``)."""
+    name, flags = "", set()
+    for line in cpuinfo.splitlines():
+        key, _, value = line.partition(":")
+        if key.strip() == "model name" and not name:
+            name = value.strip()
+        elif key.strip() == "flags" and not flags:
+            flags = set(value.split())
+    kind = ("amx" if "amx_bf16" in flags else "avx512_bf16" if "avx512_bf16" in flags
+            else "none")
+    return {"cpu": name or platform.processor() or "unknown", "cpu_bf16": kind}
+
+
+def _cpuinfo() -> str:
+    try:
+        return Path("/proc/cpuinfo").read_text()
+    except OSError:
+        return ""
 
 
 def _untrained(category: str, preset_name: str, device: str | None) -> Detailizer:
@@ -164,6 +190,7 @@ def run_bench(category: str, checkpoint: Path | None = None, preset: str | None 
         load_average=round(os.getloadavg()[0], 2),
         device=str(detailizer.device),
         precision=detailizer.precision,
+        **cpu_description(_cpuinfo()),
         model=model,
         halo=detailizer.halo,
         shapes=[name for name, _ in todo],

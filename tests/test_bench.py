@@ -86,6 +86,23 @@ def test_bench_json_has_the_figures(building_model, monkeypatch, capsys):
     assert result["threads"] == torch.get_num_threads()
     assert result["network_ms"] <= result["full_ms"]
     assert result["median_faces"] > 0 and result["shapes"] == ["house"]
+    assert result["cpu_bf16"] in ("amx", "avx512_bf16", "none") and result["cpu"]
+
+
+@pytest.mark.parametrize(("flags", "kind"), [
+    ("fpu avx2 avx512f avx512_bf16 amx_bf16 amx_tile", "amx"),
+    ("fpu avx2 avx512f avx512_bf16", "avx512_bf16"),
+    ("fpu avx2 fma", "none"),
+])
+def test_cpu_description_names_the_bf16_kernels(flags, kind):
+    two_cores = "".join(f"processor\t: {i}\nmodel name\t: AMD EPYC 9R14\nflags\t\t: {flags}\n\n"
+                        for i in range(2))
+    assert bench.cpu_description(two_cores) == {"cpu": "AMD EPYC 9R14", "cpu_bf16": kind}
+
+
+def test_cpu_description_without_cpuinfo_still_names_a_cpu():
+    described = bench.cpu_description("")
+    assert described["cpu_bf16"] == "none" and described["cpu"]
 
 
 def test_detailize_command_writes_a_mesh_and_a_style(building_model, tmp_path):
