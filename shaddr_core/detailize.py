@@ -1,10 +1,12 @@
 """Checkpoint -> Detailizer: coarse voxels + styles -> fine occupancy and colours.
 
-A full pass runs the generators over the occupied box only (the coarse bounding box dilated by
-the generator mask's one voxel), padded by the networks' halo. An incremental pass, after an
-edit of a few coarse voxels, reruns them over the edit's box widened by the halo (the farthest
-any output depends on an input) and pastes that into the previous result. The convolutions are
-valid (no padding), so both passes compute the same numbers for every output voxel.
+A full pass runs the generators over the generator mask only (the coarse grid dilated by one
+voxel): over its bounding box, or over a few disjoint boxes where the mask has wings with empty
+space between them and the boxes' extra halos cost less than that space (``_boxes``), each
+padded by the networks' halo. An incremental pass, after an edit of a few coarse voxels, reruns
+them over the mask inside the edit's box widened by the halo (the farthest any output depends
+on an input) and pastes that into the previous result. The convolutions are valid (no
+padding), so every pass computes the same numbers for every output voxel in the mask.
 
 Symmetric categories generate the upper half along z (``z >= k / 2``) and mirror it.
 
@@ -30,7 +32,7 @@ from shaddr_core.nets.layers import CODE_DIM
 from shaddr_core.shapes import check_grid
 from shaddr_core.style_field import StyleField
 from shaddr_core.surface import BlockMesher, Box, union_box
-from shaddr_core.voxels import bounding_box, crop_box, dilate, ground_row
+from shaddr_core.voxels import bounding_box, crop_box, dilate, ground_row, split_boxes
 from shaddr_core.worker import Request, Result
 
 log = logging.getLogger(__name__)
@@ -74,6 +76,10 @@ def _uniform_codes(styles: StyleField) -> list[tuple | None]:
     everywhere = (slice(None),) * 3
     return [styles.uniform_styles(everywhere, (a, b, "weight")) for a, b in CODE_FIELDS]
 
+
+BOX_COST = 3e8
+"""What one more box costs a pass beyond its layers' work, in ``pass_cost``'s units
+(multiply-adds): the calls, copies and pastes of a ``_run`` (about 3 ms on a 2-core CPU)."""
 
 UNTEXTURED = (178, 178, 178)
 """The colour of every voxel when a model has no texture generator yet."""
@@ -277,16 +283,36 @@ class Detailizer:
 
     # ----- full and incremental passes ---------------------------------------------------------
 
-    def _region(self, coarse: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> Box | None:
-        """``[lo, hi)`` cut to the grid (and to the generated half); None if nothing is left."""
+    def _pass_cost(self, sizes: np.ndarray) -> np.ndarray:
+        """The estimated work of ``_run`` over boxes of ``sizes`` (m, 3) coarse voxels."""
+        cost = self.geometry.pass_cost(sizes, ("fine",)) + BOX_COST
+        if self.texture is not None:
+            cost = cost + self.texture.pass_cost(sizes)
+        return cost
+
+    def _boxes(self, mask: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> list[Box]:
+        """The boxes a pass runs the networks over to redo the coarse voxels of ``mask`` (the
+        generator mask) inside ``[lo, hi)`` (and the generated half): ``voxels.split_boxes``
+        by ``_pass_cost``, so empty space between a shape's wings costs nothing, while every
+        box pays the networks' halo again."""
         k = self.category.coarse
         lo = np.maximum(lo, 0)
         hi = np.minimum(hi, k)
         if self.category.symmetric:
             lo[2] = max(lo[2], k // 2)
         if np.any(hi <= lo):
-            return None
-        return _box(lo, hi)
+            return []
+        inside = np.zeros_like(mask)
+        box = tuple(slice(a, b) for a, b in zip(lo, hi, strict=True))
+        inside[box] = mask[box]
+        return [_box(a, b) for a, b in split_boxes(inside, self._pass_cost)]
+
+    def _paste_all(self, state: Detailed, coarse: np.ndarray, boxes: list[Box]) -> Box:
+        """``_paste`` each box; returns the fine box holding all that was written."""
+        written: Box = ((0, 0, 0), (0, 0, 0))
+        for region in boxes:
+            written = union_box(written, self._paste(state, coarse, region))
+        return written
 
     def _paste(self, state: Detailed, coarse: np.ndarray, region: Box) -> Box:
         """Compute ``region`` (coarse) into ``state``'s arrays; returns the fine box written."""
@@ -325,10 +351,9 @@ class Detailizer:
         state.styles = self.style_field(geometry_style, texture_style).copy()
         if not coarse.any():
             return state
-        lo, hi = bounding_box(coarse)
-        region = self._region(coarse, lo - 1, hi + 1)  # the generator mask reaches one voxel
-        if region is not None:
-            state.box = self._paste(state, coarse, region)
+        k = self.category.coarse
+        boxes = self._boxes(dilate(coarse, 1), np.zeros(3, int), np.full(3, k))
+        state.box = self._paste_all(state, coarse, boxes)
         return state
 
     def update(self, state: Detailed, coarse: np.ndarray, changed: Box | None = None,
@@ -363,11 +388,8 @@ class Detailizer:
         hi = np.max([b[1] for b in boxes], axis=0)
         # outputs within the halo of an edit can change, and only inside the mask of either grid
         # (a symmetric category's lower half mirrors the upper one, so only that is redone)
-        mlo, mhi = bounding_box(dilate(either, 1))
-        region = self._region(coarse, np.maximum(lo - self.halo, mlo),
-                              np.minimum(hi + self.halo, mhi))
-        if region is not None:
-            state.box = self._paste(state, coarse, region)
+        boxes = self._boxes(dilate(either, 1), lo - self.halo, hi + self.halo)
+        state.box = self._paste_all(state, coarse, boxes)
         return state
 
 

@@ -7,6 +7,8 @@ docstring says otherwise.
 
 from __future__ import annotations
 
+from collections.abc import Callable
+
 import numpy as np
 from scipy import ndimage
 
@@ -155,6 +157,72 @@ def paste(target: np.ndarray, block: np.ndarray, offset: np.ndarray) -> np.ndarr
     block_box = tuple(slice(a, b) for a, b in zip(b_lo, b_hi, strict=True))
     target[target_box] = block[block_box]
     return target
+
+
+def split_boxes(grid: np.ndarray, cost: Callable[[np.ndarray], np.ndarray]
+                ) -> list[tuple[np.ndarray, np.ndarray]]:
+    """Disjoint boxes that hold every nonzero voxel of ``grid``, at a small summed ``cost``.
+
+    grid : (X, Y, Z) any dtype, nonzero = to be covered
+    cost : (m, 3) box sizes -> (m,) their costs (every cut of a box is weighed in one call)
+    returns : [(lo, hi)], each (3,) int64, hi exclusive; [] for an empty grid
+
+    Starts from the bounding box, cuts it in two along the plane that lowers the summed cost
+    the most (each half shrunk to the bounding box of its own voxels), and cuts each half the
+    same way until no cut lowers it. Greedy: a cut that pays only with a second one behind it
+    is not made.
+    """
+    grid = _as_grid(grid, exact_ndim=True) != 0
+    if not grid.any():
+        return []
+    lo, hi = bounding_box(grid)
+    return _split(grid[lo[0]:hi[0], lo[1]:hi[1], lo[2]:hi[2]], lo, cost)
+
+
+def _extent_after_cut(proj: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """proj : (n, m) bool, row i = what slice i holds along another axis. Per cut at i = 1 ..
+    n - 1: the extent along that axis of slices ``[0, i)`` and of slices ``[i, n)``."""
+    m = proj.shape[1]
+    below = np.logical_or.accumulate(proj, axis=0)[:-1]
+    above = np.logical_or.accumulate(proj[::-1], axis=0)[::-1][1:]
+    return tuple(m - h[:, ::-1].argmax(1) - h.argmax(1) for h in (below, above))
+
+
+def _split(block: np.ndarray, offset: np.ndarray, cost: Callable[[np.ndarray], np.ndarray]
+           ) -> list[tuple[np.ndarray, np.ndarray]]:
+    """``split_boxes`` of a block whose every face touches a voxel, placed at ``offset``."""
+    size = np.array(block.shape)
+    best, cut = cost(size[None])[0], None
+    for axis in range(3):
+        n = size[axis]
+        if n < 2:
+            continue
+        moved = np.moveaxis(block, axis, 0)  # (n, b, c): the other two axes in order
+        sizes = np.empty((2, n - 1, 3), np.int64)
+        full = moved.any(axis=(1, 2))  # the block is tight: slices 0 and n - 1 hold voxels
+        index = np.arange(n)
+        sizes[0, :, axis] = np.maximum.accumulate(np.where(full, index + 1, 0))[:-1]
+        sizes[1, :, axis] = n - np.minimum.accumulate(np.where(full, index, n)[::-1])[::-1][1:]
+        others = [a for a in range(3) if a != axis]
+        sizes[:, :, others[0]] = _extent_after_cut(moved.any(axis=2))
+        sizes[:, :, others[1]] = _extent_after_cut(moved.any(axis=1))
+        total = cost(sizes[0]) + cost(sizes[1])
+        i = int(np.argmin(total))
+        if total[i] < best:
+            best, cut = total[i], (axis, i + 1)
+    if cut is None:
+        return [(offset, offset + size)]
+    axis, at = cut
+    boxes = []
+    for start, stop in ((0, at), (at, size[axis])):
+        part = [slice(None)] * 3
+        part[axis] = slice(start, stop)
+        half = block[tuple(part)]
+        lo, hi = bounding_box(half)
+        shift = np.zeros(3, np.int64)
+        shift[axis] = start
+        boxes += _split(half[lo[0]:hi[0], lo[1]:hi[1], lo[2]:hi[2]], offset + shift + lo, cost)
+    return boxes
 
 
 def gaussian_smooth(grid: np.ndarray, sigma: float = 1.0) -> np.ndarray:

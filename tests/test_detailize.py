@@ -17,7 +17,7 @@ from shaddr_core.nets import GeneratorConfig, GeometryGenerator, TextureGenerato
 from shaddr_core.surface import LEVEL, extract_mesh
 from shaddr_core.train.checkpoint import atomic_save, model_from_checkpoint, new_checkpoint
 from shaddr_core.train.presets import SMOKE
-from shaddr_core.voxels import bounding_box, downsample_max
+from shaddr_core.voxels import bounding_box, dilate, downsample_max
 from shaddr_core.worker import Request
 
 TINY = GeneratorConfig(backbone_channels=(8, 8), dilations=(1, 1),
@@ -169,6 +169,47 @@ def test_a_height_input_is_exact_in_full_and_incremental_passes_and_follows_the_
     kept[9, 1, 9] = True
     small = d.update(d.detailize(lowered, 1, 1), kept)
     assert np.all(np.asarray(small.box[1]) - small.box[0] <= 8 * (1 + 2 * d.halo))
+
+
+WIDE = Category("tiny-wide", coarse=20, n_styles=3)
+
+
+def _two_blocks() -> np.ndarray:
+    """Two blocks at opposite corners of the grid: a bounding box that is mostly empty."""
+    coarse = np.zeros((20,) * 3, bool)
+    coarse[1:5, 0:6, 1:5] = True
+    coarse[15:19, 0:3, 14:19] = True
+    return coarse
+
+
+def test_a_shape_with_empty_space_between_its_parts_runs_in_boxes_and_equals_a_dense_pass():
+    d = _detailizer(WIDE, precision="fp32")
+    coarse = _two_blocks()
+    boxes = d._boxes(dilate(coarse, 1), np.zeros(3, int), np.full(3, 20))
+    assert len(boxes) == 2  # one around each block, not one over the whole grid
+    state = d.detailize(coarse, 1, 2)
+    geometry, texture, gcodes, tcodes = _nets()
+    x = _padded(coarse, geometry.halo)
+    with torch.no_grad():
+        occ = geometry(x, gcodes[1:2])["fine"][0, 0].numpy()
+        rgb = texture(x, gcodes[1:2], tcodes[2:3])["fine"][0]
+    np.testing.assert_allclose(state.occupancy, occ, atol=1e-5, rtol=0)
+    _assert_dense_colors(state, rgb, coarse)
+    assert state.box == ((0, 0, 0), (160, 56, 160))  # the two boxes' union, in fine voxels
+
+
+@pytest.mark.parametrize("symmetric", [False, True], ids=["whole", "mirrored"])
+def test_updates_of_a_shape_in_boxes_equal_full_passes(symmetric):
+    d = _detailizer(replace(WIDE, symmetric=symmetric))
+    coarse = _two_blocks()
+    state = d.detailize(coarse, 0, 1)
+    for edit in ((slice(15, 19), slice(0, 3), slice(14, 19)),  # one block removed
+                 (slice(4, 16), slice(0, 1), slice(4, 15)),  # a slab joining the two
+                 (slice(9, 11), slice(1, 2), slice(9, 11))):  # a few voxels on it
+        coarse = coarse.copy()
+        coarse[edit] ^= True
+        state = d.update(state, coarse)
+        _assert_same(state, d.detailize(coarse, 0, 1), d.color_factor, atol=2e-2)
 
 
 def test_an_unchanged_grid_costs_nothing():

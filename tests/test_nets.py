@@ -18,6 +18,7 @@ from shaddr_core.nets import (
     texture_discriminator,
 )
 from shaddr_core.nets.discriminators import output_size
+from shaddr_core.nets.generator import VOXEL_COST
 from shaddr_core.nets.geometry import output_mask
 from shaddr_core.nets.layers import ONEDNN_MIN_SIZE, Conv3d, conv3d, soft_clamp
 from shaddr_core.train.presets import PRESETS
@@ -199,6 +200,34 @@ def test_geometry_is_zero_outside_the_mask():
         out = g(x, torch.randn(1, 8))["fine"][0, 0]
     assert out[16:, 16:, 16:].abs().max() == 0  # two voxels away from the occupied one
     assert out[:16, :16, :16].abs().max() > 0
+
+
+@pytest.mark.parametrize("net, outputs", [
+    (GeometryGenerator(TINY), ("fine",)), (GeometryGenerator(TINY), None),
+    (TextureGenerator(GeneratorConfig(head_channels=((8, 8), (4, 4)))), None)],
+    ids=["geometry-fine", "geometry-both", "texture-half"])
+def test_pass_cost_counts_the_voxels_each_layer_writes(net, outputs):
+    size = (3, 5, 2)
+    written = []  # (voxels, multiply-adds per voxel) of every conv the pass runs
+
+    def record(module, _inputs, y):
+        conv = getattr(module, "conv", module)
+        taps = 8 if isinstance(conv, torch.nn.ConvTranspose3d) else 27
+        written.append((y[0, 0].numel(), conv.in_channels * conv.out_channels * taps))
+
+    for m in [*net.backbone_layers, *net.head_layers, *net.outputs.values()]:
+        m.register_forward_hook(record)
+    x = torch.zeros(1, 1, *(n + 2 * net.halo for n in size))
+    code = torch.zeros(1, 8)
+    with torch.no_grad():
+        if isinstance(net, TextureGenerator):
+            net(x, code, code)
+        else:
+            net(x, code, outputs)
+    expected = sum(v * (macs + VOXEL_COST) for v, macs in written)
+    assert net.pass_cost(np.array(size), outputs) == pytest.approx(expected, rel=1e-12)
+    both = net.pass_cost(np.array([size, (1, 1, 1)]), outputs)
+    assert both.shape == (2,) and both[0] == pytest.approx(expected) and both[1] < both[0]
 
 
 def test_soft_clamp():

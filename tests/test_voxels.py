@@ -134,6 +134,50 @@ def test_paste_clips_to_the_target():
     assert target.sum() == 28
 
 
+def _volume_cost(sizes: np.ndarray) -> np.ndarray:
+    """A box's voxels plus a fixed price per box."""
+    return np.prod(sizes, axis=-1) + 20.0
+
+
+def _coverage(shape, boxes) -> np.ndarray:
+    """How many of ``boxes`` hold each voxel."""
+    count = np.zeros(shape, int)
+    for lo, hi in boxes:
+        count[tuple(slice(a, b) for a, b in zip(lo, hi, strict=True))] += 1
+    return count
+
+
+def test_split_boxes_cuts_the_space_between_two_blocks_and_keeps_a_solid_one():
+    grid = np.zeros((20, 12, 16), bool)
+    grid[1:4, 2:5, 3:6] = True
+    grid[15:19, 6:10, 10:15] = True
+    boxes = voxels.split_boxes(grid, _volume_cost)
+    assert sorted((lo.tolist(), hi.tolist()) for lo, hi in boxes) == [
+        ([1, 2, 3], [4, 5, 6]), ([15, 6, 10], [19, 10, 15])]
+    solid = np.zeros((8, 8, 8), bool)
+    solid[2:7, 1:5, 0:8] = True
+    [(lo, hi)] = voxels.split_boxes(solid, _volume_cost)
+    assert lo.tolist() == [2, 1, 0] and hi.tolist() == [7, 5, 8]
+    assert voxels.split_boxes(np.zeros((4, 4, 4)), _volume_cost) == []
+
+
+def test_split_boxes_covers_every_voxel_once_at_no_more_than_the_bounding_box(rng):
+    for trial in range(20):
+        grid = ndimage.binary_dilation(rng.random((14, 10, 12)) < 0.01, iterations=trial % 3)
+        if not grid.any():
+            continue
+        boxes = voxels.split_boxes(grid, _volume_cost)
+        count = _coverage(grid.shape, boxes)
+        assert count.max() == 1 and (count[grid] == 1).all()
+        for lo, hi in boxes:  # each box is tight around voxels of its own
+            box = tuple(slice(a, b) for a, b in zip(lo, hi, strict=True))
+            inner = voxels.bounding_box(grid[box])
+            assert inner[0].tolist() == [0, 0, 0] and inner[1].tolist() == (hi - lo).tolist()
+        lo, hi = voxels.bounding_box(grid)
+        total = sum(_volume_cost(np.asarray(h - lo_)) for lo_, h in boxes)
+        assert total <= _volume_cost(hi - lo)
+
+
 def test_gaussian_smooth_float32_mass_and_zero_outside():
     grid = np.zeros((15, 15, 15), bool)
     grid[7, 7, 7] = True

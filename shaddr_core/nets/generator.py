@@ -30,6 +30,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 
+import numpy as np
 import torch
 import torch.nn.functional as F
 from torch import nn
@@ -72,6 +73,11 @@ class GeneratorConfig:
             height_period=d.get("height_period", 0),
         )
 
+
+VOXEL_COST = 1850
+"""Multiply-adds that writing one output voxel of a layer costs as much as, whatever its
+channels (fitted to the shipped geometry head on a 2-core CPU: its 8-channel layers at x8 are
+bound by memory traffic, not arithmetic)."""
 
 HEIGHT_CHANNELS = 3
 """Input channels of ``height_features``."""
@@ -256,6 +262,34 @@ class ValidGenerator(nn.Module):
                 y = self.outputs["to_" + t](x)[:, : self.out_channels]
                 out[t] = soft_clamp(crop3d(y, self.tap_crop[t]))
         return out
+
+    def pass_cost(self, sizes: np.ndarray, outputs: tuple[str, ...] | None = None
+                  ) -> np.ndarray:
+        """The estimated work of passes whose outputs cover ``sizes`` coarse voxels.
+
+        sizes : (..., 3) int, the output region of each pass in coarse voxels.
+        outputs : the outputs computed (default all), as in ``head``.
+        Returns (...,) float: per layer, the voxels it writes (before its crop) times its
+        multiply-adds per voxel plus ``VOXEL_COST``. What splitting a region into boxes weighs
+        (``voxels.split_boxes``): every box pays the halo of every layer again.
+        """
+        n = np.asarray(sizes, np.float64)
+        total = np.zeros(n.shape[:-1])
+        n_back = len(self.backbone_layers)
+        layers = list(self.backbone_layers) + list(self.head_layers)
+        for i, (layer, p) in enumerate(zip(layers, self.plan, strict=True)):
+            start = p.offset + (8 * self.backbone_halo if i >= n_back else 0)
+            margin = (8 * self.halo - start) * p.scale // 8 + p.crop
+            conv = layer.conv
+            macs = conv.in_channels * conv.out_channels * (8 if layer.up else 27)
+            total += np.prod(p.scale * n + 2 * margin, axis=-1) * (macs + VOXEL_COST)
+            for t in p.taps:
+                if outputs is not None and t not in outputs:
+                    continue
+                out = self.outputs["to_" + t]
+                macs = out.in_channels * out.out_channels * 27
+                total += np.prod(p.scale * n + 2 * self.tap_crop[t], axis=-1) * (macs + VOXEL_COST)
+        return total
 
     def head_code(self, code: torch.Tensor) -> torch.Tensor:
         """The part of a code field the head sees (a vector passes through)."""
