@@ -10,7 +10,9 @@ shapes) it times, through the same ``EditSession`` the app's worker runs:
   ``load_average``: on a busy machine wall times grow, CPU times much less;
 - ``cpu`` and ``cpu_bf16``: the CPU's model name and its native bf16 kernels ("amx",
   "avx512_bf16" or "none"), which set the speed more than the core count: the shipped model's
-  whole shape takes about 0.8 s with AMX and 2.5 s with AVX-512 BF16 alone (README).
+  whole shape takes about 0.8 s with AMX and 1.2 s with AVX-512 BF16 alone (README);
+- ``by_shape``: per shape, the median ``full_ms`` and ``edit_ms`` and the number of boxes the
+  whole-shape pass ran the networks over (``Detailed.regions``): a shape with wings splits.
 
 Each figure is the median over shapes and repeats, after one untimed warm-up per shape (the
 first pass over a new input size prepares the convolution kernels). Timings do not depend on
@@ -156,13 +158,16 @@ def run_bench(category: str, checkpoint: Path | None = None, preset: str | None 
                                         "edit_network_ms", "edit_mesh_ms", "edit_full_ms",
                                         "full_cpu_ms", "edit_cpu_ms")}
     faces = []
+    by_shape: dict[str, dict] = {}
     todo = bench_shapes(category, shapes)
     with tqdm(total=len(todo) * (1 + repeats), desc="bench", unit="pass", leave=False) as bar:
-        for _, coarse in todo:
+        for name, coarse in todo:
             edited, box = brush_stroke(coarse)
             session.run(Request(coarse, 0, 0, None))  # warm-up: kernels for this size
+            boxes = len(session.state.regions)
             session.run(Request(edited, 0, 0, box))
             bar.update()
+            first = len(samples["full_ms"])
             for _ in range(repeats):
                 c0 = time.process_time()
                 full = session.run(Request(coarse, 0, 0, None)).timings
@@ -181,6 +186,9 @@ def run_bench(category: str, checkpoint: Path | None = None, preset: str | None 
                 samples["edit_full_ms"].append(again["total_ms"])
                 faces.append(len(edit.mesh.faces))
                 bar.update()
+            by_shape[name] = {k: round(float(np.median(samples[k][first:])), 1)
+                              for k in ("full_ms", "edit_ms")}
+            by_shape[name]["boxes"] = boxes
     result: dict = {k: round(float(np.median(v)), 1) for k, v in samples.items()}
     result.update(
         edit_speedup=round(result["edit_full_ms"] / result["edit_ms"], 2),
@@ -196,6 +204,7 @@ def run_bench(category: str, checkpoint: Path | None = None, preset: str | None 
         shapes=[name for name, _ in todo],
         repeats=repeats,
         median_faces=int(np.median(faces)),
+        by_shape=by_shape,
         category=category,
     )
     return result

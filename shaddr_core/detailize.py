@@ -19,7 +19,7 @@ from __future__ import annotations
 import logging
 import os
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
@@ -48,6 +48,7 @@ class Detailed:
     styles : the styles of every coarse voxel it was made in
     box : fine voxels ``(lo, hi)`` written by the pass that made this state; outside it the
         arrays equal those of the previous state (an update) or are zero (a full pass)
+    regions : the coarse boxes that pass ran the networks over (``Detailizer._boxes``)
     """
 
     occupancy: np.ndarray
@@ -55,6 +56,7 @@ class Detailed:
     coarse: np.ndarray
     styles: StyleField
     box: Box
+    regions: list[Box] = field(default_factory=list)
 
 
 def _box(lo: np.ndarray, hi: np.ndarray) -> Box:
@@ -352,8 +354,8 @@ class Detailizer:
         if not coarse.any():
             return state
         k = self.category.coarse
-        boxes = self._boxes(dilate(coarse, 1), np.zeros(3, int), np.full(3, k))
-        state.box = self._paste_all(state, coarse, boxes)
+        state.regions = self._boxes(dilate(coarse, 1), np.zeros(3, int), np.full(3, k))
+        state.box = self._paste_all(state, coarse, state.regions)
         return state
 
     def update(self, state: Detailed, coarse: np.ndarray, changed: Box | None = None,
@@ -380,6 +382,7 @@ class Detailizer:
         if self.heights and ground_row(coarse) != ground_row(state.coarse):
             boxes.append((np.zeros(3, int), np.full(3, self.category.coarse)))  # new levels
         state.box = ((0, 0, 0), (0, 0, 0))
+        state.regions = []
         state.coarse = coarse.copy()
         state.styles = styles.copy()
         if not boxes or not either.any():
@@ -388,8 +391,8 @@ class Detailizer:
         hi = np.max([b[1] for b in boxes], axis=0)
         # outputs within the halo of an edit can change, and only inside the mask of either grid
         # (a symmetric category's lower half mirrors the upper one, so only that is redone)
-        boxes = self._boxes(dilate(either, 1), lo - self.halo, hi + self.halo)
-        state.box = self._paste_all(state, coarse, boxes)
+        state.regions = self._boxes(dilate(either, 1), lo - self.halo, hi + self.halo)
+        state.box = self._paste_all(state, coarse, state.regions)
         return state
 
 

@@ -87,6 +87,9 @@ def test_bench_json_has_the_figures(building_model, monkeypatch, capsys):
     assert result["network_ms"] <= result["full_ms"]
     assert result["median_faces"] > 0 and result["shapes"] == ["house"]
     assert result["cpu_bf16"] in ("amx", "avx512_bf16", "none") and result["cpu"]
+    house = result["by_shape"]["house"]
+    assert house["full_ms"] == result["full_ms"] and house["edit_ms"] == result["edit_ms"]
+    assert house["boxes"] >= 1
 
 
 @pytest.mark.parametrize(("flags", "kind"), [

@@ -17,7 +17,7 @@ from shaddr_core.nets import GeneratorConfig, GeometryGenerator, TextureGenerato
 from shaddr_core.surface import LEVEL, extract_mesh
 from shaddr_core.train.checkpoint import atomic_save, model_from_checkpoint, new_checkpoint
 from shaddr_core.train.presets import SMOKE
-from shaddr_core.voxels import bounding_box, dilate, downsample_max
+from shaddr_core.voxels import bounding_box, downsample_max
 from shaddr_core.worker import Request
 
 TINY = GeneratorConfig(backbone_channels=(8, 8), dilations=(1, 1),
@@ -185,9 +185,9 @@ def _two_blocks() -> np.ndarray:
 def test_a_shape_with_empty_space_between_its_parts_runs_in_boxes_and_equals_a_dense_pass():
     d = _detailizer(WIDE, precision="fp32")
     coarse = _two_blocks()
-    boxes = d._boxes(dilate(coarse, 1), np.zeros(3, int), np.full(3, 20))
-    assert len(boxes) == 2  # one around each block, not one over the whole grid
     state = d.detailize(coarse, 1, 2)
+    # one box around each block (the generator mask reaches one voxel), not the whole grid
+    assert state.regions == [((0, 0, 0), (6, 7, 6)), ((14, 0, 13), (20, 4, 20))]
     geometry, texture, gcodes, tcodes = _nets()
     x = _padded(coarse, geometry.halo)
     with torch.no_grad():
