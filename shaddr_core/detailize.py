@@ -28,6 +28,7 @@ import torch
 from shaddr_core.categories import CATEGORIES, Category
 from shaddr_core.errors import CheckpointError, GridError
 from shaddr_core.nets import GeometryGenerator, TextureGenerator, bf16_supported
+from shaddr_core.nets.generator import pass_cost
 from shaddr_core.nets.layers import CODE_DIM
 from shaddr_core.shapes import check_grid
 from shaddr_core.style_field import StyleField
@@ -120,6 +121,10 @@ class Detailizer:
         self.texture_codes = (self.geometry_codes if texture_codes is None
                               else texture_codes.detach().float().to(self.device))
         self.style_names = list(style_names or [])
+        terms = [geometry.cost_terms(("fine",))] + ([] if texture is None
+                                                    else [texture.cost_terms()])
+        self.cost_terms = np.concatenate(terms)
+        """What a pass over a box costs, by ``nets.generator.pass_cost`` (``_boxes``)."""
         self.halo = geometry.halo if texture is None else max(geometry.halo, texture.halo)
         """Coarse voxels an output depends on in every direction (the receptive field)."""
         self.heights = any(net is not None and net.cfg.height_period
@@ -287,10 +292,7 @@ class Detailizer:
 
     def _pass_cost(self, sizes: np.ndarray) -> np.ndarray:
         """The estimated work of ``_run`` over boxes of ``sizes`` (m, 3) coarse voxels."""
-        cost = self.geometry.pass_cost(sizes, ("fine",)) + BOX_COST
-        if self.texture is not None:
-            cost = cost + self.texture.pass_cost(sizes)
-        return cost
+        return pass_cost(self.cost_terms, sizes) + BOX_COST
 
     def _boxes(self, mask: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> list[Box]:
         """The boxes a pass runs the networks over to redo the coarse voxels of ``mask`` (the
@@ -304,10 +306,8 @@ class Detailizer:
             lo[2] = max(lo[2], k // 2)
         if np.any(hi <= lo):
             return []
-        inside = np.zeros_like(mask)
-        box = tuple(slice(a, b) for a, b in zip(lo, hi, strict=True))
-        inside[box] = mask[box]
-        return [_box(a, b) for a, b in split_boxes(inside, self._pass_cost)]
+        inside = mask[tuple(slice(a, b) for a, b in zip(lo, hi, strict=True))]
+        return [_box(lo + a, lo + b) for a, b in split_boxes(inside, self._pass_cost)]
 
     def _paste_all(self, state: Detailed, coarse: np.ndarray, boxes: list[Box]) -> Box:
         """``_paste`` each box; returns the fine box holding all that was written."""

@@ -18,7 +18,7 @@ from shaddr_core.nets import (
     texture_discriminator,
 )
 from shaddr_core.nets.discriminators import output_size
-from shaddr_core.nets.generator import VOXEL_COST
+from shaddr_core.nets.generator import VOXEL_COST, pass_cost
 from shaddr_core.nets.geometry import output_mask
 from shaddr_core.nets.layers import ONEDNN_MIN_SIZE, Conv3d, conv3d, soft_clamp
 from shaddr_core.train.presets import PRESETS
@@ -207,7 +207,6 @@ def test_geometry_is_zero_outside_the_mask():
     (TextureGenerator(GeneratorConfig(head_channels=((8, 8), (4, 4)))), None)],
     ids=["geometry-fine", "geometry-both", "texture-half"])
 def test_pass_cost_counts_the_voxels_each_layer_writes(net, outputs):
-    size = (3, 5, 2)
     written = []  # (voxels, multiply-adds per voxel) of every conv the pass runs
 
     def record(module, _inputs, y):
@@ -217,17 +216,21 @@ def test_pass_cost_counts_the_voxels_each_layer_writes(net, outputs):
 
     for m in [*net.backbone_layers, *net.head_layers, *net.outputs.values()]:
         m.register_forward_hook(record)
-    x = torch.zeros(1, 1, *(n + 2 * net.halo for n in size))
-    code = torch.zeros(1, 8)
-    with torch.no_grad():
-        if isinstance(net, TextureGenerator):
-            net(x, code, code)
-        else:
-            net(x, code, outputs)
-    expected = sum(v * (macs + VOXEL_COST) for v, macs in written)
-    assert net.pass_cost(np.array(size), outputs) == pytest.approx(expected, rel=1e-12)
-    both = net.pass_cost(np.array([size, (1, 1, 1)]), outputs)
-    assert both.shape == (2,) and both[0] == pytest.approx(expected) and both[1] < both[0]
+    sizes = [(3, 5, 2), (1, 1, 1), (2, 1, 4)]
+    expected = []
+    for size in sizes:
+        written.clear()
+        x = torch.zeros(1, 1, *(n + 2 * net.halo for n in size))
+        code = torch.zeros(1, 8)
+        with torch.no_grad():
+            if isinstance(net, TextureGenerator):
+                net(x, code, code)
+            else:
+                net(x, code, outputs)
+        expected.append(sum(v * (macs + VOXEL_COST) for v, macs in written))
+    costs = pass_cost(net.cost_terms(outputs), np.array(sizes))
+    np.testing.assert_allclose(costs, expected, rtol=1e-12)
+    assert pass_cost(net.cost_terms(outputs), np.array(sizes[0])) == pytest.approx(expected[0])
 
 
 def test_soft_clamp():

@@ -161,6 +161,16 @@ def test_split_boxes_cuts_the_space_between_two_blocks_and_keeps_a_solid_one():
     assert voxels.split_boxes(np.zeros((4, 4, 4)), _volume_cost) == []
 
 
+def test_split_boxes_weighs_each_half_shrunk_across_the_cut():
+    # an L: a cut pays only because each half then loses the other arm's width
+    grid = np.zeros((12, 12, 2), bool)
+    grid[0:10, 0:2] = True
+    grid[10:12, :] = True
+    boxes = voxels.split_boxes(grid, _volume_cost)
+    assert len(boxes) == 2
+    assert sum(np.prod(hi - lo) for lo, hi in boxes) == grid.sum()  # no empty voxel in a box
+
+
 def test_split_boxes_covers_every_voxel_once_at_no_more_than_the_bounding_box(rng):
     for trial in range(20):
         grid = ndimage.binary_dilation(rng.random((14, 10, 12)) < 0.01, iterations=trial % 3)

@@ -263,33 +263,26 @@ class ValidGenerator(nn.Module):
                 out[t] = soft_clamp(crop3d(y, self.tap_crop[t]))
         return out
 
-    def pass_cost(self, sizes: np.ndarray, outputs: tuple[str, ...] | None = None
-                  ) -> np.ndarray:
-        """The estimated work of passes whose outputs cover ``sizes`` coarse voxels.
-
-        sizes : (..., 3) int, the output region of each pass in coarse voxels.
-        outputs : the outputs computed (default all), as in ``head``.
-        Returns (...,) float: per layer, the voxels it writes (before its crop) times its
-        multiply-adds per voxel plus ``VOXEL_COST``. What splitting a region into boxes weighs
-        (``voxels.split_boxes``): every box pays the halo of every layer again.
-        """
-        n = np.asarray(sizes, np.float64)
-        total = np.zeros(n.shape[:-1])
+    def cost_terms(self, outputs: tuple[str, ...] | None = None) -> np.ndarray:
+        """What ``pass_cost`` weighs: one row (scale, margin, weight) per convolution that a
+        pass computing ``outputs`` (default all, as in ``head``) runs. A pass over n coarse
+        voxels has it write ``scale n + 2 margin`` voxels a side (before its crop), each
+        costing its multiply-adds plus ``VOXEL_COST``."""
+        rows = []
         n_back = len(self.backbone_layers)
         layers = list(self.backbone_layers) + list(self.head_layers)
         for i, (layer, p) in enumerate(zip(layers, self.plan, strict=True)):
             start = p.offset + (8 * self.backbone_halo if i >= n_back else 0)
-            margin = (8 * self.halo - start) * p.scale // 8 + p.crop
             conv = layer.conv
             macs = conv.in_channels * conv.out_channels * (8 if layer.up else 27)
-            total += np.prod(p.scale * n + 2 * margin, axis=-1) * (macs + VOXEL_COST)
+            rows.append((p.scale, (8 * self.halo - start) * p.scale // 8 + p.crop,
+                         macs + VOXEL_COST))
             for t in p.taps:
-                if outputs is not None and t not in outputs:
-                    continue
-                out = self.outputs["to_" + t]
-                macs = out.in_channels * out.out_channels * 27
-                total += np.prod(p.scale * n + 2 * self.tap_crop[t], axis=-1) * (macs + VOXEL_COST)
-        return total
+                if outputs is None or t in outputs:
+                    out = self.outputs["to_" + t]
+                    rows.append((p.scale, self.tap_crop[t],
+                                 out.in_channels * out.out_channels * 27 + VOXEL_COST))
+        return np.array(rows, np.float64)
 
     def head_code(self, code: torch.Tensor) -> torch.Tensor:
         """The part of a code field the head sees (a vector passes through)."""
@@ -306,6 +299,16 @@ class ValidGenerator(nn.Module):
                 f"coarse: each side must exceed 2 * halo = {2 * self.halo}, "
                 f"got {tuple(coarse.shape[2:])}"
             )
+
+
+def pass_cost(terms: np.ndarray, sizes: np.ndarray) -> np.ndarray:
+    """The estimated work of passes whose outputs cover ``sizes`` (..., 3) coarse voxels, by
+    the (T, 3) ``cost_terms`` of the nets they run: (...,) float, in multiply-adds. What
+    ``voxels.split_boxes`` weighs when it splits a region into boxes, each of which pays every
+    layer's halo again."""
+    n = np.asarray(sizes, np.float64)[..., None, :]  # (..., 1, 3) against (T, 1)
+    scale, margin, weight = terms[:, :1], terms[:, 1:2], terms[:, 2]
+    return (np.prod(scale * n + 2 * margin, axis=-1) * weight).sum(axis=-1)
 
 
 def count_parameters(module: nn.Module) -> int:
