@@ -65,6 +65,20 @@ def _assert_dense_colors(state, rgb: torch.Tensor, coarse: np.ndarray) -> None:
     assert np.abs(state.colors[mask].astype(int) - expected).max() <= 1
 
 
+def _assert_dense_pass(state, coarse: np.ndarray, geometry_style: int, texture_style: int
+                       ) -> None:
+    """``state`` is what the same networks give on the whole grid padded by the halo, with no
+    cropping at all (``_nets``, fp32)."""
+    geometry, texture, gcodes, tcodes = _nets()
+    x = _padded(coarse, geometry.halo)
+    g, t = slice(geometry_style, geometry_style + 1), slice(texture_style, texture_style + 1)
+    with torch.no_grad():
+        occ = geometry(x, gcodes[g])["fine"][0, 0].numpy()
+        rgb = texture(x, gcodes[g], tcodes[t])["fine"][0]
+    np.testing.assert_allclose(state.occupancy, occ, atol=1e-5, rtol=0)
+    _assert_dense_colors(state, rgb, coarse)
+
+
 def _assert_same(a, b, f: int, atol: float) -> None:
     """Same occupancy, and the same colours wherever a colour is shown (occupied voxels)."""
     np.testing.assert_allclose(a.occupancy, b.occupancy, atol=atol, rtol=0)
@@ -77,14 +91,7 @@ def test_full_pass_equals_a_dense_pass_over_the_whole_grid():
     d = _detailizer(precision="fp32")
     coarse = _shape()
     state = d.detailize(coarse, 1, 2)
-    # the same networks on the whole grid padded by the halo, no cropping at all
-    geometry, texture, gcodes, tcodes = _nets()
-    x = _padded(coarse, geometry.halo)
-    with torch.no_grad():
-        occ = geometry(x, gcodes[1:2])["fine"][0, 0].numpy()
-        rgb = texture(x, gcodes[1:2], tcodes[2:3])["fine"][0]
-    np.testing.assert_allclose(state.occupancy, occ, atol=1e-5, rtol=0)
-    _assert_dense_colors(state, rgb, coarse)
+    _assert_dense_pass(state, coarse, 1, 2)
     mask = generator_mask(coarse, 8)
     assert state.occupancy.shape == (8 * SIDE,) * 3 and state.occupancy.dtype == np.float32
     assert (state.occupancy[~mask] == 0).all()
@@ -188,13 +195,7 @@ def test_a_shape_with_empty_space_between_its_parts_runs_in_boxes_and_equals_a_d
     state = d.detailize(coarse, 1, 2)
     # one box around each block (the generator mask reaches one voxel), not the whole grid
     assert state.regions == [((0, 0, 0), (6, 7, 6)), ((14, 0, 13), (20, 4, 20))]
-    geometry, texture, gcodes, tcodes = _nets()
-    x = _padded(coarse, geometry.halo)
-    with torch.no_grad():
-        occ = geometry(x, gcodes[1:2])["fine"][0, 0].numpy()
-        rgb = texture(x, gcodes[1:2], tcodes[2:3])["fine"][0]
-    np.testing.assert_allclose(state.occupancy, occ, atol=1e-5, rtol=0)
-    _assert_dense_colors(state, rgb, coarse)
+    _assert_dense_pass(state, coarse, 1, 2)
     assert state.box == ((0, 0, 0), (160, 56, 160))  # the two boxes' union, in fine voxels
 
 
