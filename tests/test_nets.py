@@ -138,6 +138,22 @@ def test_translation_exactness_crop_equals_part_of_bigger_output():
     assert big["fine"].abs().max() > 0
 
 
+@pytest.mark.parametrize("field", [False, True], ids=["vector", "field"])
+def test_the_half_output_first_then_the_rest_give_one_forward_pass(field):
+    g = GeometryGenerator(TINY)
+    h = g.halo
+    x = _coarse((3 + 2 * h, 4 + 2 * h, 5 + 2 * h), seed=2).float()
+    z = torch.randn(1, 8, *x.shape[2:]) if field else torch.randn(1, 8)
+    with torch.no_grad():
+        full = g(x, z)
+        half, rest = g.half(x, z)
+        fine = g.fine_after_half(x, z, rest)
+    assert torch.equal(half, full["half"]) and torch.equal(fine, full["fine"])
+    assert half.shape[2:] == (12, 16, 20) and fine.shape[2:] == (24, 32, 40)
+    with pytest.raises(ValueError, match="no \"half\" output"):
+        GeometryGenerator(TINY, half_output=False).half(x, z)
+
+
 def test_alignment_a_code_change_spreads_symmetrically_around_its_voxel():
     """Changing the code field at coarse voxel p changes fine outputs in a box centred on the
     fine block of p, i.e. [8(p - h), 8(p - h + 1)) in output coordinates, within the halo."""

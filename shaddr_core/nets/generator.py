@@ -203,6 +203,9 @@ class ValidGenerator(nn.Module):
                 self.tap_crop[t] = rest // unit
         self.halo = halo
         """Coarse voxels of input context needed on each side of the output region."""
+        self.tap_layer = {t: i - len(self.backbone_layers) for i, p in enumerate(chain)
+                          for t in p.taps}
+        """Output name -> the index of the head layer whose activation it reads."""
         n_back = len(self.backbone_layers)
         self.backbone_halo = chain[n_back - 1].offset // 8
         """Coarse voxels the backbone eats per side (backbone features start there)."""
@@ -249,11 +252,25 @@ class ValidGenerator(nn.Module):
         Returns {"fine": (B, out_channels, 8 m0, ...), "half": (B, out_channels, 4 m0, ...)}
         after the soft clamp, before any mask.
         """
+        return self.head_part(feat, code, outputs)[0]
+
+    def head_part(self, x: torch.Tensor, code: torch.Tensor,
+                  outputs: tuple[str, ...] | None = None, after: str | None = None,
+                  until: str | None = None) -> tuple[dict[str, torch.Tensor], torch.Tensor]:
+        """The head layers after the one that ``after`` taps (None: from the first) up to the
+        one that ``until`` taps (None: to the last), from ``x``, the activation before them.
+
+        Returns the outputs among ``outputs`` tapped on the way (as ``head``) and the last
+        activation, which a second part (``after=until``) goes on from: so the "half" output
+        can be shown before the "fine" one is computed, with no layer run twice.
+        """
+        start = 0 if after is None else self.tap_layer[after] + 1
+        stop = len(self.head_layers) if until is None else self.tap_layer[until] + 1
         out: dict[str, torch.Tensor] = {}
-        x = feat
         plans = self.plan[len(self.backbone_layers):]
-        for layer, p in zip(self.head_layers, plans, strict=True):
-            x = F.leaky_relu(layer(x, code, p.scale, p.offset), LEAK, inplace=True)
+        for i in range(start, stop):
+            p = plans[i]
+            x = F.leaky_relu(self.head_layers[i](x, code, p.scale, p.offset), LEAK, inplace=True)
             x = crop3d(x, p.crop)
             for t in p.taps:
                 if outputs is not None and t not in outputs:
@@ -261,7 +278,7 @@ class ValidGenerator(nn.Module):
                 # out_width (8) channels computed, the first out_channels kept
                 y = self.outputs["to_" + t](x)[:, : self.out_channels]
                 out[t] = soft_clamp(crop3d(y, self.tap_crop[t]))
-        return out
+        return out, x
 
     def cost_terms(self, outputs: tuple[str, ...] | None = None) -> np.ndarray:
         """What ``pass_cost`` weighs: one row (scale, margin, weight) per convolution that a

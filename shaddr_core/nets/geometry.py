@@ -48,5 +48,28 @@ class GeometryGenerator(ValidGenerator):
         ``level``: the input's first row above the ground (``ValidGenerator.backbone``)."""
         self.check_input(coarse)
         out = self.head(self.backbone(coarse, code, level), self.head_code(code), outputs)
+        return self._masked(coarse, out)
+
+    def half(self, coarse: torch.Tensor, code: torch.Tensor, level: int | None = None
+             ) -> tuple[torch.Tensor, torch.Tensor]:
+        """The masked "half" output alone, and the activation that ``fine_after_half`` goes on
+        from: a K/2 result to show while the K one is computed, at about half a pass's cost
+        (the x8 layers are the other half). Arguments as ``forward``'s."""
+        if "to_half" not in self.outputs:
+            raise ValueError("this generator has no \"half\" output (half_output=False)")
+        self.check_input(coarse)
+        out, x = self.head_part(self.backbone(coarse, code, level), self.head_code(code),
+                                ("half",), until="half")
+        return self._masked(coarse, out)["half"], x
+
+    def fine_after_half(self, coarse: torch.Tensor, code: torch.Tensor, x: torch.Tensor
+                        ) -> torch.Tensor:
+        """The masked "fine" output from ``half``'s activation ``x`` (the same ``coarse`` and
+        ``code``): the same numbers as ``forward``'s."""
+        out, _ = self.head_part(x, self.head_code(code), ("fine",), after="half")
+        return self._masked(coarse, out)["fine"]
+
+    def _masked(self, coarse: torch.Tensor, out: dict[str, torch.Tensor]
+                ) -> dict[str, torch.Tensor]:
         return {k: v * output_mask(coarse, self.halo, self.tap_scale[k]).to(v.dtype)
                 for k, v in out.items()}
