@@ -59,13 +59,26 @@ def _empty_mesh() -> Mesh:
                 np.zeros((0, 3), np.uint8))
 
 
-def _fill(dst: np.ndarray, src: np.ndarray, level: float) -> None:
-    """Copy ``src`` into the float32 view ``dst``, clipped to [-1, 2] and untied from ``level``."""
-    dst[...] = src
-    np.clip(dst, -1.0, 2.0, out=dst)
-    near = np.abs(dst - np.float32(level)) < TIE
-    if near.any():
-        dst[near] = np.where(dst[near] < level, level - TIE, level + TIE)
+FILL_ROWS = 4
+"""Rows (along x) that ``_fill`` handles at a time: its temporaries then stay in the cache
+(a 256^3 grid fills 2x as fast as in one go)."""
+
+
+def _fill(dst: np.ndarray, src: np.ndarray, level: float,
+          changed: np.ndarray | None = None) -> None:
+    """Copy ``src`` into the float32 view ``dst``, clipped to [-1, 2] and untied from ``level``;
+    ``changed`` (bool, ``dst``'s shape), when given, is set where a value of ``dst`` changed."""
+    for i in range(0, dst.shape[0], FILL_ROWS):
+        rows = slice(i, i + FILL_ROWS)
+        d = dst[rows]
+        old = d.copy() if changed is not None else None
+        d[...] = src[rows]
+        np.clip(d, -1.0, 2.0, out=d)
+        near = np.abs(d - np.float32(level)) < TIE
+        if near.any():
+            d[near] = np.where(d[near] < level, level - TIE, level + TIE)
+        if changed is not None:
+            np.not_equal(old, d, out=changed[rows])
 
 
 def _color_factor(occ_shape: tuple[int, ...], colors: np.ndarray) -> int:
@@ -239,11 +252,15 @@ class BlockMesher:
             ranges.append(range(first, last))
         return [(i, j, k) for i in ranges[0] for j in ranges[1] for k in ranges[2]]
 
-    def update(self, occupancy: np.ndarray, colors: np.ndarray, box: Box | None = None) -> Mesh:
+    def update(self, occupancy: np.ndarray, colors: np.ndarray, box: Box | None = None,
+               compare: bool = True) -> Mesh:
         """Take the grids' changes inside ``box`` and return the whole stitched mesh.
 
         occupancy : (K, K, K) float or bool; colors : (K/f, K/f, K/f, 3) uint8;
-        box : fine voxels ``(lo, hi)`` outside which nothing changed since the last update
+        box : fine voxels ``(lo, hi)`` outside which nothing changed since the last update;
+        compare : find the blocks to redo by comparing the samples (an edit); False redoes
+            every block the box touches, which is faster when nearly all of them changed (a
+            new shape or style) and gives the same mesh
         """
         if tuple(occupancy.shape) != self.shape:
             raise GridError(f"occupancy: expected {self.shape}, got {occupancy.shape}")
@@ -260,21 +277,21 @@ class BlockMesher:
             lo, hi = lo // f * f, np.minimum(-(-hi // f) * f, self.shape)
         sl = tuple(slice(a, b) for a, b in zip(lo, hi, strict=True))
         dst = self._vol[tuple(slice(a + 1, b + 1) for a, b in zip(lo, hi, strict=True))]
-        before = dst.copy()
-        _fill(dst, occupancy[sl], self.level)
-        changed = before != dst  # (region) samples that differ from the last update
+        changed = np.empty(dst.shape, bool) if compare else None  # (region) samples changed
+        _fill(dst, occupancy[sl], self.level, changed)
         csl = tuple(slice(a // f, b // f) for a, b in zip(lo, hi, strict=True))
-        recolored = np.any(self._colors[csl] != colors[csl], axis=3)
+        if compare:
+            recolored = np.any(self._colors[csl] != colors[csl], axis=3)
+            changed |= recolored if f == 1 else upsample_nearest(recolored, f)
         self._colors[csl] = colors[csl]
-        changed |= recolored if f == 1 else upsample_nearest(recolored, f)
         touched = 0
         for b in self._blocks_touching(lo + 1, hi + 1):
             start = np.array([e[i] for e, i in zip(self._edges, b, strict=True)])
             stop = np.array([e[i + 1] for e, i in zip(self._edges, b, strict=True)])
             # the block's samples [start, stop] (padded), in region coordinates
             a = np.maximum(start - lo - 1, 0)
-            z = np.minimum(stop - lo, changed.shape)
-            if not changed[a[0]:z[0], a[1]:z[1], a[2]:z[2]].any():
+            z = np.minimum(stop - lo, dst.shape)
+            if compare and not changed[a[0]:z[0], a[1]:z[1], a[2]:z[2]].any():
                 continue
             touched += 1
             patch = _patch(self._vol, self._colors, f, start, stop, self.level, self.block)

@@ -159,6 +159,23 @@ def test_local_updates_equal_a_full_extraction_of_the_new_grid(color_factor):
         assert len(kept) > len(before) // 2  # only the blocks near the edit were redone
 
 
+@pytest.mark.parametrize("color_factor", [1, 2])
+def test_a_new_shape_without_comparing_redoes_the_blocks_of_its_box_and_equals_a_full_one(
+        color_factor):
+    shape = (48, 48, 48)
+    cshape = tuple(s // color_factor for s in shape)
+    mesher = BlockMesher(shape, color_factor=color_factor, block=8)
+    mesher.update(_blobs(shape, seed=11), _random_colors(cshape, seed=12))
+    occ, colors = _blobs(shape, seed=13), _random_colors(cshape, seed=14)
+    occ[:, 38:] = 0  # the new shape is lower: the old one's top blocks must go
+    before = dict(mesher._patches)
+    box = ((0, 0, 0), shape)
+    _assert_same_mesh(mesher.update(occ, colors, box, compare=False), extract_mesh(occ, colors))
+    assert not any(mesher._patches.get(b) is p for b, p in before.items())  # all redone
+    assert not any(b[1] == 5 for b in mesher._patches)  # cells 40-49: no surface left
+    assert any(b[1] == 5 for b in before)
+
+
 def test_values_at_the_level_do_not_break_the_seams():
     occ = np.round(_blobs((24, 24, 24), seed=9) * 5) / 5  # many samples exactly 0.4
     occ = occ.astype(np.float32)
