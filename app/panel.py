@@ -193,6 +193,11 @@ def _figures(state: AppState) -> None:
     imgui.same_line()
     latency = "-" if f.latency_ms is None else f"{f.latency_ms:.0f} ms"
     imgui.text(f"  last latency {latency}")
+    if f.half_latency_ms is not None:
+        imgui.text_colored(_DIM, f"a new shape shows at K/2 first: {f.half_latency_ms:.0f} ms")
+        if imgui.is_item_hovered():
+            imgui.set_tooltip("the geometry generator's intermediate output, at half the "
+                              "resolution, while the full one is computed")
     imgui.text(f"triangles {f.triangles:,}   results {f.results}")
     imgui.text(f"frame {f.frame_ms:.1f} ms")
     if f.timings:
@@ -253,13 +258,16 @@ def captions(state: AppState, lay: Layout) -> None:
                       + (f" - painting {state.style_names[state.editor.style]}"
                          if state.painting else ""))
     x, y, _, _ = lay.detail
-    text = f"Detailed {state.category.fine}^3 - {style_caption(state)}"
+    side = state.category.fine // (2 if state.figures.half_shown else 1)
+    text = f"Detailed {side}^3 - {style_caption(state)}"
     if state.figures.error:
         text += " - inference failed (see the panel)"
     elif state.mesh is None:
         text += " - waiting for the first result"
     elif not len(state.mesh.faces):
         text += " - the model gave no surface for this shape"
-    if state.figures.busy:
+    if state.figures.half_shown:
+        text += f" - refining to {state.category.fine}^3..."
+    elif state.figures.busy:
         text += " - updating..."
     draw.add_text(imgui.ImVec2(x + 10, y + 8), col, text)

@@ -34,7 +34,11 @@ class Figures:
 
     busy: bool = False
     latency_ms: float | None = None
-    """Submit-to-result time of the last result."""
+    """Submit-to-result time of the last final result."""
+    half_latency_ms: float | None = None
+    """Submit-to-result time of the last K/2 result (a full regeneration shows it first)."""
+    half_shown: bool = False
+    """The mesh shown is a K/2 result whose final one is still coming."""
     timings: dict[str, float] = field(default_factory=dict)
     """The worker's own split of the last result's time, in milliseconds."""
     triangles: int = 0
@@ -135,27 +139,35 @@ def poll(state: AppState) -> int:
     """Take whatever the worker has finished; never blocks. Returns how many messages came."""
     messages = state.worker.poll()
     for msg in messages:
-        sent = state.sent_at.pop(msg.request_id, None)
+        early = isinstance(msg, Result) and not msg.final  # its final result follows
+        sent = (state.sent_at.get if early else state.sent_at.pop)(msg.request_id, None)
         for rid in [r for r in state.sent_at if r < msg.request_id]:
             del state.sent_at[rid]  # superseded: the worker skipped them
         if isinstance(msg, Result):
             state.mesh = msg.mesh
             state.mesh_changed = True
-            state.figures.error = None
-            state.figures.timings = dict(msg.timings)
-            state.figures.triangles = len(msg.mesh.faces)
-            state.figures.results += 1
+            f = state.figures
+            f.error = None
+            f.half_shown = early
+            f.timings = dict(msg.timings)
+            f.triangles = len(msg.mesh.faces)
+            f.results += 1
             if sent is not None:
-                state.figures.latency_ms = (time.perf_counter() - sent) * 1000.0
-            log.info("result %d: %d triangles, %.0f ms, %d frames drawn meanwhile",
-                     msg.request_id, len(msg.mesh.faces), state.figures.latency_ms or 0.0,
-                     state.figures.frames_busy)
-            state.figures.frames_busy = 0
+                ms = (time.perf_counter() - sent) * 1000.0
+                if early:
+                    f.half_latency_ms = ms
+                else:
+                    f.latency_ms = ms
+            log.info("result %d%s: %d triangles, %.0f ms, %d frames drawn meanwhile",
+                     msg.request_id, " (K/2)" if early else "", len(msg.mesh.faces),
+                     (f.half_latency_ms if early else f.latency_ms) or 0.0, f.frames_busy)
+            f.frames_busy = 0
         elif isinstance(msg, WorkerError):
             state.figures.error = msg.message
+            state.figures.half_shown = False
             log.warning("inference failed for request %d: %s", msg.request_id, msg.message)
         if msg.request_id >= 0:  # -1: the models failed to load; the requests answer too
-            state.figures.busy = msg.request_id < state.latest_sent
+            state.figures.busy = msg.request_id < state.latest_sent or early
     return len(messages)
 
 

@@ -3,16 +3,24 @@
 On a fixed set of coarse shapes (the category's bundled templates, else deterministic content
 shapes) it times, through the same ``EditSession`` the app's worker runs:
 
-- ``full_ms``: coarse grid to mesh, whole shape (``network_ms`` + ``mesh_ms``);
+- ``full_ms``: coarse grid to mesh, whole shape (``network_ms`` + ``mesh_ms``, and the K/2
+  mesh shown first), in another style than the request before it, as after a style switch or
+  on a new shape: every block of the mesh is redone (until session 40 it was the style of the
+  request before, which left the mesher only the blocks of one brush stroke to redo);
+- ``half_ms``: coarse grid to the K/2 mesh that the app shows first (a model with the K/2
+  output; ``progressive=False`` times whole shapes without it, to show what it costs);
 - ``edit_ms``: one 3x3x3 brush stroke to the updated mesh, incremental;
-- ``edit_full_ms``: the same edited grid regenerated in full;
+- ``edit_full_ms``: the same edited grid regenerated in full (the mesher redoes only the
+  blocks the stroke changed, so this compares the networks' share);
 - ``full_cpu_ms``, ``edit_cpu_ms``: the process's CPU time (all threads) in those passes, and
   ``load_average``: on a busy machine wall times grow, CPU times much less;
 - ``cpu`` and ``cpu_bf16``: the CPU's model name and its native bf16 kernels ("amx",
   "avx512_bf16" or "none"), which set the speed more than the core count: the shipped model's
-  whole shape takes about 0.8 s with AMX and 1.2 s with AVX-512 BF16 alone (README);
-- ``by_shape``: per shape, the median ``full_ms`` and ``edit_ms`` and the number of boxes the
-  whole-shape pass ran the networks over (``Detailed.regions``): a shape with wings splits.
+  whole shape took about 0.8 s with AMX before session 39, and takes 1.0-1.1 s with AVX-512
+  BF16 alone, its K/2 result about 0.5 s (README);
+- ``by_shape``: per shape, the median ``full_ms``, ``half_ms`` and ``edit_ms`` and the number
+  of boxes the whole-shape pass ran the networks over (``Detailed.regions``): a shape with
+  wings splits.
 
 Each figure is the median over shapes and repeats, after one untimed warm-up per shape (the
 first pass over a new input size prepares the convolution kernels). Timings do not depend on
@@ -142,21 +150,21 @@ def bench_model(category: str, checkpoint: Path | None, preset: str | None,
 
 def run_bench(category: str, checkpoint: Path | None = None, preset: str | None = None,
               shapes: int = 4, repeats: int = 3, device: str | None = None,
-              threads: int | None = None) -> dict:
+              threads: int | None = None, progressive: bool = True) -> dict:
     """Median timings (ms) over ``shapes`` coarse shapes x ``repeats``; see the module doc.
 
     threads : torch threads (default: all cores; fewer helps on a machine that is busy)
+    progressive : whole shapes show their K/2 result first, as in the app (``EditSession``)
     """
     from tqdm import tqdm
 
     detailizer, model = bench_model(category, checkpoint, preset, device)
     if threads:
         torch.set_num_threads(threads)
-    session = EditSession(detailizer)
-    samples: dict[str, list[float]] = {k: [] for k in
-                                       ("full_ms", "network_ms", "mesh_ms", "edit_ms",
-                                        "edit_network_ms", "edit_mesh_ms", "edit_full_ms",
-                                        "full_cpu_ms", "edit_cpu_ms")}
+    session = EditSession(detailizer, progressive)
+    keys = ("full_ms", "half_ms", "network_ms", "mesh_ms", "edit_ms", "edit_network_ms",
+            "edit_mesh_ms", "edit_full_ms", "full_cpu_ms", "edit_cpu_ms")
+    samples = {k: [] for k in keys if k != "half_ms" or session.progressive}
     faces = []
     by_shape: dict[str, dict] = {}
     todo = bench_shapes(category, shapes)
@@ -168,16 +176,19 @@ def run_bench(category: str, checkpoint: Path | None = None, preset: str | None 
             session.run(Request(edited, 0, 0, box))
             bar.update()
             first = len(samples["full_ms"])
-            for _ in range(repeats):
+            for r in range(repeats):
+                style = (r + 1) % min(2, detailizer.n_styles)  # another than the last request's
                 c0 = time.process_time()
-                full = session.run(Request(coarse, 0, 0, None)).timings
+                full = session.run(Request(coarse, style, style, None)).timings
                 c1 = time.process_time()
-                edit = session.run(Request(edited, 0, 0, box))
+                edit = session.run(Request(edited, style, style, box))
                 c2 = time.process_time()
-                again = session.run(Request(edited, 0, 0, None)).timings
+                again = session.run(Request(edited, style, style, None)).timings
                 samples["full_cpu_ms"].append(1000 * (c1 - c0))
                 samples["edit_cpu_ms"].append(1000 * (c2 - c1))
                 samples["full_ms"].append(full["total_ms"])
+                if session.progressive:
+                    samples["half_ms"].append(full["half_ms"])
                 samples["network_ms"].append(full["network_ms"])
                 samples["mesh_ms"].append(full["mesh_ms"])
                 samples["edit_ms"].append(edit.timings["total_ms"])
@@ -187,7 +198,7 @@ def run_bench(category: str, checkpoint: Path | None = None, preset: str | None 
                 faces.append(len(edit.mesh.faces))
                 bar.update()
             by_shape[name] = {k: round(float(np.median(samples[k][first:])), 1)
-                              for k in ("full_ms", "edit_ms")}
+                              for k in ("full_ms", "half_ms", "edit_ms") if k in samples}
             by_shape[name]["boxes"] = boxes
     result: dict = {k: round(float(np.median(v)), 1) for k, v in samples.items()}
     result.update(
@@ -198,6 +209,7 @@ def run_bench(category: str, checkpoint: Path | None = None, preset: str | None 
         load_average=round(os.getloadavg()[0], 2),
         device=str(detailizer.device),
         precision=detailizer.precision,
+        progressive=session.progressive,
         **cpu_description(_cpuinfo()),
         model=model,
         halo=detailizer.halo,

@@ -198,7 +198,7 @@ def _add_bench(sub) -> None:
 
         preset = "paper" if args.paper_size else args.preset
         result = run_bench(args.category, args.checkpoint, preset, args.shapes,
-                           args.repeats, args.device, args.threads)
+                           args.repeats, args.device, args.threads, not args.no_progressive)
         if args.json:
             print(json.dumps(result, indent=2))
         else:
@@ -220,6 +220,8 @@ def _add_bench(sub) -> None:
                    help="torch threads (default: all cores)")
     p.add_argument("--device", choices=("cpu", "cuda"), default=None,
                    help="default: CUDA when available")
+    p.add_argument("--no-progressive", action="store_true",
+                   help="whole shapes without the K/2 result first (what showing it costs)")
     p.set_defaults(func=run)
 
 

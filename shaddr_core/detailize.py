@@ -6,19 +6,23 @@ space between them and the boxes' extra halos cost less than that space (``_boxe
 padded by the networks' halo. An incremental pass, after an edit of a few coarse voxels, reruns
 them over the mask inside the edit's box widened by the halo (the farthest any output depends
 on an input) and pastes that into the previous result. The convolutions are valid (no
-padding), so every pass computes the same numbers for every output voxel in the mask.
+padding), so every pass computes the same numbers for every output voxel in the mask. A full
+pass may also be progressive (``detailize_progressive``): the geometry generator's K/2 output
+and the colours first, at about half the cost, then the x8 layers from where that stopped.
 
 Symmetric categories generate the upper half along z (``z >= k / 2``) and mirror it.
 
 ``EditSession`` chains a Detailizer and a ``surface.BlockMesher``: the engine the inference
-worker runs, and what ``shaddr-core bench`` times.
+worker runs (a new shape's K/2 mesh first), and what ``shaddr-core bench`` times.
 """
 
 from __future__ import annotations
 
+import contextlib
 import logging
 import os
 import time
+from collections.abc import Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -30,9 +34,9 @@ from shaddr_core.errors import CheckpointError, GridError
 from shaddr_core.nets import GeometryGenerator, TextureGenerator, bf16_supported
 from shaddr_core.nets.generator import pass_cost
 from shaddr_core.nets.layers import CODE_DIM
-from shaddr_core.shapes import check_grid
+from shaddr_core.shapes import Mesh, check_grid
 from shaddr_core.style_field import StyleField
-from shaddr_core.surface import BlockMesher, Box, union_box
+from shaddr_core.surface import BlockMesher, Box, extract_mesh, union_box
 from shaddr_core.voxels import bounding_box, crop_box, dilate, ground_row, split_boxes
 from shaddr_core.worker import Request, Result
 
@@ -42,7 +46,8 @@ log = logging.getLogger(__name__)
 class Detailed:
     """A detailized shape and what it was made from.
 
-    occupancy : (K, K, K) float32, the masked generator output; the surface is at level 0.4
+    occupancy : (K/r)^3 float32, the masked generator output (r = ``factor``); the surface is
+        at level 0.4
     colors : (K/f, K/f, K/f, 3) uint8 (f = ``Detailizer.color_factor``); only the colours of
         occupied voxels are meaningful (the texture generator is not masked)
     coarse : (k, k, k) bool, the input
@@ -50,6 +55,9 @@ class Detailed:
     box : fine voxels ``(lo, hi)`` written by the pass that made this state; outside it the
         arrays equal those of the previous state (an update) or are zero (a full pass)
     regions : the coarse boxes that pass ran the networks over (``Detailizer._boxes``)
+    factor : fine voxels a side per voxel of ``occupancy``: 1 (the result at K), or 2 for the
+        K/2 result that ``Detailizer.detailize_progressive`` gives first (the geometry
+        generator's intermediate output, with the final colours)
     """
 
     occupancy: np.ndarray
@@ -58,6 +66,40 @@ class Detailed:
     styles: StyleField
     box: Box
     regions: list[Box] = field(default_factory=list)
+    factor: int = 1
+
+
+@dataclass
+class BoxInputs:
+    """What the networks read for one box (``Detailizer._inputs``): torch tensors on the device.
+
+    x : (1, 1, n + 2h, ...) float, the coarse crop padded by the detailizer's halo h
+    gcode, tcode : geometry and texture codes, (1, 8) or fields aligned with ``x``
+    first_level : the level of ``x``'s first row above the shape's ground
+    halo : h
+    """
+
+    x: torch.Tensor
+    gcode: torch.Tensor
+    tcode: torch.Tensor
+    first_level: int
+    halo: int
+
+    def cut(self, net: torch.nn.Module, t: torch.Tensor) -> torch.Tensor:
+        """``x`` (or a code field) with that net's own halo."""
+        c = self.halo - net.halo
+        if t.dim() == 2 or c == 0:
+            return t
+        return t[:, :, c:t.shape[2] - c, c:t.shape[3] - c, c:t.shape[4] - c]
+
+    def level(self, net: torch.nn.Module) -> int:
+        """The level of that net's first input row above the ground (its height input)."""
+        return self.first_level + self.halo - net.halo
+
+
+def _numpy(occ: torch.Tensor) -> np.ndarray:
+    """(1, 1, D, H, W) network occupancy -> (D, H, W) float32."""
+    return occ[0, 0].float().cpu().numpy()
 
 
 def _box(lo: np.ndarray, hi: np.ndarray) -> Box:
@@ -248,45 +290,46 @@ class Detailizer:
             out.append(code.permute(3, 0, 1, 2)[None].contiguous())  # (1, 8, D, H, W)
         return out[0], out[1]
 
+    def _inputs(self, coarse: np.ndarray, lo: np.ndarray, hi: np.ndarray, styles: StyleField
+                ) -> BoxInputs:
+        """What the networks read to compute the coarse voxels ``[lo, hi)``."""
+        block, offset = crop_box(coarse, lo, hi, pad=self.halo)
+        x = torch.from_numpy(block.astype(np.float32))[None, None].to(self.device)
+        x = x.contiguous(memory_format=torch.channels_last_3d)  # (1, 1, n + 2h, ...)
+        gcode, tcode = self._codes(styles, lo, hi)
+        return BoxInputs(x, gcode, tcode, int(offset[1]) - ground_row(coarse), self.halo)
+
+    @contextlib.contextmanager
+    def _mode(self) -> Iterator[None]:
+        """Inference mode, in the detailizer's precision."""
+        with torch.inference_mode(), torch.autocast(self.device.type, dtype=torch.bfloat16,
+                                                    enabled=self.precision == "bf16"):
+            yield
+
+    def _colors(self, inp: BoxInputs, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
+        """Colours of the coarse voxels ``[lo, hi)``: (8 n0 / f, ..., 3) uint8 (in ``_mode``)."""
+        if self.texture is None:
+            rgb = np.empty((*(hi - lo), 3), np.uint8)
+            rgb[...] = UNTEXTURED
+            return rgb
+        t = self.texture
+        rgb = t(inp.cut(t, inp.x), inp.cut(t, inp.gcode), inp.cut(t, inp.tcode),
+                inp.level(t))[t.output_name][0]
+        # (3, D, H, W) channels-last in memory -> (D, H, W, 3) in memory order, then uint8
+        rgb = (rgb.permute(1, 2, 3, 0).float().clamp(0, 1) * 255).round().to(torch.uint8)
+        return rgb.cpu().numpy()
+
     def _run(self, coarse: np.ndarray, lo: np.ndarray, hi: np.ndarray, styles: StyleField
              ) -> tuple[np.ndarray, np.ndarray]:
         """Outputs for the coarse voxels ``[lo, hi)``, n = hi - lo.
 
         Returns occupancy (8 n0, 8 n1, 8 n2) float32 and colours (8 n0 / f, ..., 3) uint8.
         """
-        block, offset = crop_box(coarse, lo, hi, pad=self.halo)
-        x = torch.from_numpy(block.astype(np.float32))[None, None].to(self.device)
-        x = x.contiguous(memory_format=torch.channels_last_3d)  # (1, 1, n + 2h, ...)
-        gcode, tcode = self._codes(styles, lo, hi)
-
-        def cut(net: torch.nn.Module, t: torch.Tensor) -> torch.Tensor:
-            """The input (or a code field) with that net's own halo."""
-            c = self.halo - net.halo
-            if t.dim() == 2 or c == 0:
-                return t
-            return t[:, :, c:t.shape[2] - c, c:t.shape[3] - c, c:t.shape[4] - c]
-
-        ground = ground_row(coarse)
-
-        def level(net: torch.nn.Module) -> int:
-            """The level of that net's first input row above the ground (its height input)."""
-            return int(offset[1]) + self.halo - net.halo - ground
-
-        bf16 = self.precision == "bf16"
-        with torch.inference_mode(), torch.autocast(self.device.type, dtype=torch.bfloat16,
-                                                    enabled=bf16):
-            occ = self.geometry(cut(self.geometry, x), cut(self.geometry, gcode), ("fine",),
-                                level(self.geometry))["fine"]
-            occ = occ[0, 0].float().cpu().numpy()  # (8n0, 8n1, 8n2)
-            if self.texture is None:
-                rgb = np.empty((*(hi - lo), 3), np.uint8)
-                rgb[...] = UNTEXTURED
-                return occ, rgb
-            t = self.texture
-            rgb = t(cut(t, x), cut(t, gcode), cut(t, tcode), level(t))[t.output_name][0]
-            # (3, D, H, W) channels-last in memory -> (D, H, W, 3) in memory order, then uint8
-            rgb = (rgb.permute(1, 2, 3, 0).float().clamp(0, 1) * 255).round().to(torch.uint8)
-        return occ, rgb.cpu().numpy()
+        inp = self._inputs(coarse, lo, hi, styles)
+        g = self.geometry
+        with self._mode():
+            occ = g(inp.cut(g, inp.x), inp.cut(g, inp.gcode), ("fine",), inp.level(g))["fine"]
+            return _numpy(occ), self._colors(inp, lo, hi)
 
     # ----- full and incremental passes ---------------------------------------------------------
 
@@ -320,17 +363,27 @@ class Detailizer:
         """Compute ``region`` (coarse) into ``state``'s arrays; returns the fine box written."""
         lo, hi = np.array(region[0]), np.array(region[1])
         occ, rgb = self._run(coarse, lo, hi, state.styles)
-        f = self.color_factor
+        self._put(state.occupancy, occ, lo, hi, 1)
+        self._put(state.colors, rgb, lo, hi, self.color_factor)
+        return self._written(lo, hi)
+
+    def _put(self, arr: np.ndarray, values: np.ndarray, lo: np.ndarray, hi: np.ndarray,
+             r: int) -> None:
+        """Write the outputs ``values`` of the coarse box ``[lo, hi)`` into ``arr``, an array
+        of ``r`` fine voxels a side per voxel, and mirror them into the lower half of a
+        symmetric category (it generates ``z >= k / 2`` only)."""
+        flo, fhi = 8 * lo // r, 8 * hi // r
+        xs, ys = slice(flo[0], fhi[0]), slice(flo[1], fhi[1])
+        arr[xs, ys, flo[2]:fhi[2]] = values
+        if self.category.symmetric:
+            side = self.category.fine // r
+            arr[xs, ys, side - fhi[2]:side - flo[2]] = arr[xs, ys, flo[2]:fhi[2]][:, :, ::-1]
+
+    def _written(self, lo: np.ndarray, hi: np.ndarray) -> Box:
+        """The fine box that ``_put`` writes for the coarse box ``[lo, hi)``, mirror included."""
         flo, fhi = 8 * lo, 8 * hi
-        state.occupancy[tuple(slice(a, b) for a, b in zip(flo, fhi, strict=True))] = occ
-        state.colors[tuple(slice(a // f, b // f) for a, b in zip(flo, fhi, strict=True))] = rgb
-        if self.category.symmetric:  # mirror the generated z range into the lower half
-            big = self.category.fine
-            for arr, r in ((state.occupancy, 1), (state.colors, f)):
-                xs, ys = slice(flo[0] // r, fhi[0] // r), slice(flo[1] // r, fhi[1] // r)
-                z0, z1, side = flo[2] // r, fhi[2] // r, big // r
-                arr[xs, ys, side - z1:side - z0] = arr[xs, ys, z0:z1][:, :, ::-1]
-            flo[2] = big - fhi[2]
+        if self.category.symmetric:
+            flo[2] = self.category.fine - fhi[2]
         return _box(flo, fhi)
 
     def empty(self) -> Detailed:
@@ -341,22 +394,69 @@ class Detailizer:
                         np.zeros((side, side, side, 3), np.uint8), np.zeros((k, k, k), bool),
                         StyleField.uniform(k, 0), ((0, 0, 0), (0, 0, 0)))
 
+    def _start(self, coarse: np.ndarray, geometry_style: int | StyleField,
+               texture_style: int | None) -> Detailed:
+        """The empty state of a full pass over ``coarse``, with its checked grid and styles,
+        and the boxes it will run the networks over as its ``regions``."""
+        coarse = self._check(coarse)
+        state = self.empty()
+        state.coarse = coarse.copy()
+        state.styles = self.style_field(geometry_style, texture_style).copy()
+        if coarse.any():
+            k = self.category.coarse
+            state.regions = self._boxes(dilate(coarse, 1), np.zeros(3, int), np.full(3, k))
+        return state
+
     def detailize(self, coarse: np.ndarray, geometry_style: int | StyleField,
                   texture_style: int | None = None) -> Detailed:
         """The whole shape, in one geometry and one texture style or in a ``StyleField``.
 
         coarse : (k, k, k) bool -> Detailed with occupancy (8k)^3 and colours
         """
-        coarse = self._check(coarse)
-        state = self.empty()
-        state.coarse = coarse.copy()
-        state.styles = self.style_field(geometry_style, texture_style).copy()
-        if not coarse.any():
-            return state
-        k = self.category.coarse
-        state.regions = self._boxes(dilate(coarse, 1), np.zeros(3, int), np.full(3, k))
-        state.box = self._paste_all(state, coarse, state.regions)
+        state = self._start(coarse, geometry_style, texture_style)
+        state.box = self._paste_all(state, state.coarse, state.regions)
         return state
+
+    @property
+    def progressive(self) -> bool:
+        """Whether the geometry generator has the K/2 output that ``detailize_progressive``
+        gives first (the single-resolution ablation has none)."""
+        return "to_half" in self.geometry.outputs
+
+    def detailize_progressive(self, coarse: np.ndarray, geometry_style: int | StyleField,
+                              texture_style: int | None = None) -> Iterator[Detailed]:
+        """``detailize`` in two steps: first the K/2 result (``Detailed.factor`` 2: the
+        geometry generator's intermediate output and the final colours, which the same arrays
+        hold in the second state), then, from where that pass stopped, the result at K, equal
+        to ``detailize``'s. The first costs about half a pass, the second the rest: a picture
+        to show early. A model without the K/2 output (``progressive``) gives only the second.
+        """
+        state = self._start(coarse, geometry_style, texture_style)
+        if not self.progressive or not state.regions:
+            state.box = self._paste_all(state, state.coarse, state.regions)
+            yield state
+            return
+        side = self.category.fine // 2
+        half = Detailed(np.zeros((side,) * 3, np.float32), state.colors, state.coarse,
+                        state.styles, ((0, 0, 0), (0, 0, 0)), state.regions, factor=2)
+        g = self.geometry
+        rest = []
+        for region in state.regions:
+            lo, hi = np.array(region[0]), np.array(region[1])
+            inp = self._inputs(state.coarse, lo, hi, state.styles)
+            with self._mode():
+                occ, x = g.half(inp.cut(g, inp.x), inp.cut(g, inp.gcode), inp.level(g))
+                self._put(half.occupancy, _numpy(occ), lo, hi, 2)
+                self._put(state.colors, self._colors(inp, lo, hi), lo, hi, self.color_factor)
+            rest.append((lo, hi, inp, x))
+            half.box = union_box(half.box, self._written(lo, hi))
+        yield half
+        for lo, hi, inp, x in rest:
+            with self._mode():
+                occ = g.fine_after_half(inp.cut(g, inp.x), inp.cut(g, inp.gcode), x)
+            self._put(state.occupancy, _numpy(occ), lo, hi, 1)
+        state.box = half.box
+        yield state
 
     def update(self, state: Detailed, coarse: np.ndarray, changed: Box | None = None,
                styles: StyleField | None = None) -> Detailed:
@@ -396,44 +496,86 @@ class Detailizer:
         return state
 
 
+def half_mesh(state: Detailed) -> Mesh:
+    """The mesh of a K/2 result (``Detailed.factor`` 2) in fine units, as the final one's."""
+    occ, colors = state.occupancy, state.colors
+    if colors.shape[0] > occ.shape[0]:  # colours at K: one per K/2 voxel
+        r = colors.shape[0] // occ.shape[0]
+        colors = colors[::r, ::r, ::r]
+    f = occ.shape[0] // colors.shape[0]
+    lo = np.array(state.box[0]) // 2 // f * f  # on the colour grid too; nothing outside
+    hi = -(-np.array(state.box[1]) // 2 // f) * f
+    part = extract_mesh(occ[tuple(slice(a, b) for a, b in zip(lo, hi, strict=True))],
+                        colors[tuple(slice(a // f, b // f) for a, b in zip(lo, hi, strict=True))])
+    return Mesh(((part.vertices + lo) * 2).astype(np.float32), part.faces, part.colors)
+
+
 class EditSession:
     """Coarse grid in, coloured mesh out, incrementally where it can: the worker's engine.
 
     A request with a ``changed`` box is an edit: the detailizer updates its previous result
     where the grid or the style field changed (and inside the box), and the mesher redoes only
-    the blocks that changed. ``changed`` None, or the first request, is a full regeneration.
+    the blocks that changed. ``changed`` None, or the first request, is a full regeneration:
+    with ``progressive`` (and a model with a K/2 output), its K/2 result comes first.
     """
 
-    def __init__(self, detailizer: Detailizer) -> None:
+    def __init__(self, detailizer: Detailizer, progressive: bool = True) -> None:
         self.detailizer = detailizer
+        self.progressive = progressive and detailizer.progressive
         big = detailizer.category.fine
         self.mesher = BlockMesher((big, big, big), color_factor=detailizer.color_factor)
         self.state: Detailed | None = None
         self._extent: Box = ((0, 0, 0), (0, 0, 0))  # fine box holding everything non-zero
 
     def run(self, request: Request) -> Result:
-        """Detailize and mesh ``request``; timings in milliseconds."""
+        """The final result of ``steps``."""
+        *_, result = self.steps(request)
+        return result
+
+    def steps(self, request: Request) -> Iterator[Result]:
+        """Detailize and mesh ``request``; timings in milliseconds.
+
+        Yields the final result, after the K/2 one (``Result.final`` False) for a progressive
+        full regeneration. Closing the iterator after that abandons the request and leaves
+        the session as it was before it.
+        """
         t0 = time.perf_counter()
         previous = self.state
         styles = self.detailizer.style_field(
             request.styles if request.styles is not None else request.geometry_style,
             request.texture_style)
         incremental = previous is not None and request.changed is not None
+        timings = {"incremental": float(incremental)}
+        meshing = 0.0  # seconds spent on the K/2 mesh, not the networks
         if incremental:
             state = self.detailizer.update(previous, request.coarse, request.changed, styles)
             box = state.box
             self._extent = union_box(self._extent, box)
         else:
-            state = self.detailizer.detailize(request.coarse, styles)
+            if self.progressive:
+                steps = self.detailizer.detailize_progressive(request.coarse, styles)
+                state = next(steps)
+                if state.factor == 2:
+                    t1 = time.perf_counter()
+                    mesh = half_mesh(state)
+                    t2 = time.perf_counter()
+                    meshing = t2 - t1
+                    timings["half_ms"] = 1000 * (t2 - t0)
+                    yield Result(request.request_id, mesh, {
+                        "network_ms": 1000 * (t1 - t0), "mesh_ms": 1000 * meshing,
+                        "total_ms": 1000 * (t2 - t0), "incremental": 0.0}, final=False)
+                    state = next(steps)
+            else:
+                state = self.detailizer.detailize(request.coarse, styles)
             box = union_box(self._extent, state.box)  # also clears what the last shape left
             self._extent = state.box
         self.state = state
         t1 = time.perf_counter()
-        mesh = self.mesher.update(state.occupancy, state.colors, box)
+        mesh = self.mesher.update(state.occupancy, state.colors, box, compare=incremental)
         t2 = time.perf_counter()
-        timings = {"network_ms": 1000 * (t1 - t0), "mesh_ms": 1000 * (t2 - t1),
-                   "total_ms": 1000 * (t2 - t0), "incremental": float(incremental)}
-        return Result(request.request_id, mesh, timings)
+        timings.update(network_ms=1000 * (t1 - t0 - meshing), mesh_ms=1000 * (t2 - t1),
+                       total_ms=1000 * (t2 - t0))
+        yield Result(request.request_id, mesh, timings)
 
 
 def load_detailizer(category: str, checkpoint: str | Path | None = None,
@@ -465,7 +607,7 @@ def detailize_file(source: str | Path, target: str | Path, category: str,
     from shaddr_core.formats.mesh import MESH_SUFFIXES, export_mesh
     from shaddr_core.formats.npz import save_style
     from shaddr_core.shapes import StyleShape
-    from shaddr_core.surface import LEVEL, extract_mesh
+    from shaddr_core.surface import LEVEL
     from shaddr_core.voxels import upsample_nearest
 
     source, target = Path(source), Path(target)

@@ -3,7 +3,9 @@
 The app calls ``submit`` (never blocks) on every edit and ``poll`` once a frame. The worker
 thread builds its engine (the models) itself, through the factory it was given, so torch state
 lives in that thread only. While it computes one request, newer ones replace the waiting one:
-a burst of edits costs one computation after the current one, not one per edit. Every failure
+a burst of edits costs one computation after the current one, not one per edit. A request may
+have an early result before its final one (the K/2 result of a full regeneration); when a full
+regeneration is waiting by then, the worker drops the rest and starts on it. Every failure
 comes back as a ``WorkerError`` message and the thread goes on with the next request.
 """
 
@@ -13,7 +15,7 @@ import dataclasses
 import logging
 import threading
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Generator
 from dataclasses import dataclass, field
 from typing import Protocol
 
@@ -56,11 +58,16 @@ class Request:
 
 @dataclass
 class Result:
-    """A finished request: the mesh to show and where the time went (milliseconds)."""
+    """A finished request: the mesh to show and where the time went (milliseconds).
+
+    final : False for an early, coarser result of a request whose final one follows (the K/2
+        result of a full regeneration)
+    """
 
     request_id: int
     mesh: Mesh
     timings: dict[str, float]
+    final: bool = True
 
 
 @dataclass
@@ -72,9 +79,11 @@ class WorkerError:
 
 
 class Engine(Protocol):
-    """What the worker drives: ``shaddr_core.detailize.EditSession`` in the app."""
+    """What the worker drives: ``shaddr_core.detailize.EditSession`` in the app. ``steps``
+    yields a request's results, the final one last; the worker may close it after an earlier
+    one."""
 
-    def run(self, request: Request) -> Result: ...
+    def steps(self, request: Request) -> Generator[Result, None, None]: ...
 
 
 def merge(older: Request, newer: Request) -> Request:
@@ -160,6 +169,12 @@ class InferenceWorker:
         with self._cond:
             self._results.append(item)
 
+    def _regenerating(self) -> bool:
+        """Whether a full regeneration (or the shutdown) waits: it replaces all of the result
+        in flight, so a request between its early and final results may stop there."""
+        with self._cond:
+            return self._stopping or (self._pending is not None and self._pending.changed is None)
+
     def _loop(self) -> None:
         engine: Engine | None = None
         load_error = None
@@ -182,9 +197,15 @@ class InferenceWorker:
                     self._post(WorkerError(request.request_id, load_error or "no engine"))
                     continue
                 start = time.perf_counter()
-                result = engine.run(request)
-                result.timings["wait_ms"] = 1000 * (start - request.submitted)
-                self._post(result)
+                results = engine.steps(request)
+                try:
+                    for result in results:
+                        result.timings["wait_ms"] = 1000 * (start - request.submitted)
+                        self._post(result)
+                        if not result.final and self._regenerating():
+                            break  # the rest of this request would be thrown away at once
+                finally:
+                    results.close()
             except Exception as exc:  # the worker outlives a failed request
                 log.exception("request %d failed", request.request_id)
                 self._post(WorkerError(request.request_id, _message(exc)))

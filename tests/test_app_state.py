@@ -1,5 +1,6 @@
 """App state without a window: inference round trips, failures, autosave, files."""
 
+import threading
 import time
 
 import numpy as np
@@ -21,18 +22,18 @@ class CubesEngine:
     """A stand-in model: one triangle per occupied coarse voxel, coloured by its texture
     style."""
 
-    def run(self, request):
+    def steps(self, request):
         cells = np.argwhere(request.coarse).astype(np.float32) * 8
         n = len(cells)
         vertices = np.concatenate([cells, cells + [8, 0, 0], cells + [0, 8, 0]])
         faces = np.arange(3 * n, dtype=np.int32).reshape(3, n).T
         texture = request.styles.texture[request.coarse].astype(np.uint8)
         colors = np.repeat(np.tile(40 * texture, 3)[:, None], 3, axis=1)
-        return Result(request.request_id, Mesh(vertices, faces, colors), {"total_ms": 1.0})
+        yield Result(request.request_id, Mesh(vertices, faces, colors), {"total_ms": 1.0})
 
 
 class FailingEngine:
-    def run(self, request):
+    def steps(self, request):
         raise RuntimeError("out of memory, say")
 
 
@@ -70,6 +71,39 @@ def test_a_request_comes_back_as_the_mesh_with_figures(state):
     assert state.figures.triangles == int(state.editor.grid.sum())
     assert state.figures.latency_ms > 0 and state.figures.error is None
     assert not state.sent_at
+
+
+class HalfFirstEngine:
+    """Yields a K/2 result (one triangle) first, then waits for ``gate`` to yield the final."""
+
+    def __init__(self) -> None:
+        self.gate = threading.Event()
+
+    def steps(self, request):
+        tri = Mesh(np.eye(3, dtype=np.float32), np.array([[0, 1, 2]], np.int32),
+                   np.zeros((3, 3), np.uint8))
+        yield Result(request.request_id, tri, {"total_ms": 1.0}, final=False)
+        assert self.gate.wait(10), "the test never opened the gate"
+        yield from CubesEngine().steps(request)
+
+
+def test_a_half_result_is_shown_while_the_final_one_is_coming(tmp_path, monkeypatch):
+    engine = HalfFirstEngine()
+    s = _state(tmp_path, monkeypatch, lambda: engine)
+    try:
+        st.submit(s, None)
+        deadline = time.monotonic() + 10
+        while not st.poll(s) and time.monotonic() < deadline:
+            time.sleep(0.01)
+        assert s.figures.half_shown and s.figures.busy and s.figures.triangles == 1
+        assert s.figures.half_latency_ms > 0 and s.figures.latency_ms is None
+        assert s.sent_at  # the final result is still awaited
+        engine.gate.set()
+        _wait(s)
+        assert not s.figures.half_shown and s.figures.latency_ms >= s.figures.half_latency_ms
+        assert s.figures.triangles == int(s.editor.grid.sum()) and not s.sent_at
+    finally:
+        s.worker.shutdown()
 
 
 def test_style_change_regenerates_with_the_new_style(state):

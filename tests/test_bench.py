@@ -29,7 +29,8 @@ def building_model(tmp_path_factory):
     torch.manual_seed(0)
     geometry, texture = GeometryGenerator(SMOKE.geometry), TextureGenerator(SMOKE.texture)
     with torch.no_grad():
-        geometry.outputs["to_fine"].bias.fill_(1.0)
+        for out in geometry.outputs.values():
+            out.bias.fill_(1.0)
     ckpt = new_checkpoint(get_category("building"), SMOKE, ["a", "b"], 1)
     ckpt["phases"]["geometry"] = {"step": 1, "models": {
         "geometry_generator": geometry.state_dict(),
@@ -90,6 +91,14 @@ def test_bench_json_has_the_figures(building_model, monkeypatch, capsys):
     house = result["by_shape"]["house"]
     assert house["full_ms"] == result["full_ms"] and house["edit_ms"] == result["edit_ms"]
     assert house["boxes"] >= 1
+    # the K/2 result comes first, before the whole shape's mesh
+    assert result["progressive"] and 0 < result["half_ms"] < result["full_ms"]
+    assert house["half_ms"] == result["half_ms"]
+    assert main(["bench", "--category", "building", "--json", "--checkpoint",
+                 str(building_model), "--shapes", "1", "--repeats", "1",
+                 "--no-progressive"]) == 0
+    plain = json.loads(capsys.readouterr().out)
+    assert not plain["progressive"] and "half_ms" not in plain and plain["full_ms"] > 0
 
 
 @pytest.mark.parametrize(("flags", "kind"), [

@@ -32,8 +32,9 @@ def _nets(seed: int = 0, cfg: GeneratorConfig = TINY, texture_cfg: GeneratorConf
     torch.manual_seed(seed)
     geometry, texture = GeometryGenerator(cfg), TextureGenerator(texture_cfg or cfg)
     with torch.no_grad():
-        geometry.outputs["to_fine"].weight.mul_(6)
-        geometry.outputs["to_fine"].bias.fill_(0.45)
+        for name, bias in (("to_fine", 0.45), ("to_half", 1.45)):
+            geometry.outputs[name].weight.mul_(6)
+            geometry.outputs[name].bias.fill_(bias)
     codes = torch.randn(3, 8)
     return geometry, texture, codes, -codes
 
@@ -213,6 +214,41 @@ def test_updates_of_a_shape_in_boxes_equal_full_passes(symmetric):
         _assert_same(state, d.detailize(coarse, 0, 1), d.color_factor, atol=2e-2)
 
 
+@pytest.mark.parametrize("symmetric", [False, True], ids=["whole", "mirrored"])
+def test_the_progressive_pass_gives_the_half_output_then_the_full_pass(symmetric):
+    d = _detailizer(replace(WIDE, symmetric=symmetric), precision="fp32")
+    coarse = _two_blocks()
+    if symmetric:
+        coarse = coarse | coarse[:, :, ::-1]
+    half, state = d.detailize_progressive(coarse, 1, 2)
+    full = d.detailize(coarse, 1, 2)
+    assert (half.factor, state.factor) == (2, 1) and half.colors is state.colors
+    assert half.regions == full.regions and len(full.regions) > 1  # in boxes
+    np.testing.assert_array_equal(state.occupancy, full.occupancy)
+    np.testing.assert_array_equal(state.colors, full.colors)
+    assert half.box == state.box == full.box
+    # the K/2 result is the geometry generator's "half" output over the whole grid (over its
+    # upper half, mirrored, for a symmetric category)
+    with torch.no_grad():
+        dense = d.geometry(_padded(coarse, d.halo), d.geometry_codes[1:2])["half"][0, 0].numpy()
+    z = 40 if symmetric else 0
+    np.testing.assert_allclose(half.occupancy[:, :, z:], dense[:, :, z:], atol=1e-5, rtol=0)
+    if symmetric:
+        np.testing.assert_array_equal(half.occupancy[:, :, :z], half.occupancy[:, :, z:][..., ::-1])
+    assert half.occupancy.shape == (4 * 20,) * 3 and (half.occupancy > LEVEL).any()
+
+
+def test_a_model_without_the_half_output_gives_the_full_pass_alone():
+    geometry, texture, gcodes, tcodes = _nets()
+    single = GeometryGenerator(TINY, half_output=False)
+    single.load_state_dict(geometry.state_dict(), strict=False)
+    d = Detailizer(CATEGORY, single, texture, gcodes, tcodes, device="cpu", precision="fp32")
+    assert not d.progressive and not EditSession(d).progressive
+    (state,) = d.detailize_progressive(_shape(), 0, 1)
+    np.testing.assert_array_equal(state.occupancy, d.detailize(_shape(), 0, 1).occupancy)
+    assert [r.final for r in EditSession(d).steps(Request(_shape(), 0, 1))] == [True]
+
+
 def test_an_unchanged_grid_costs_nothing():
     d = _detailizer()
     state = d.detailize(_shape(), 0, 0)
@@ -346,6 +382,62 @@ def test_edit_session_meshes_incrementally_and_matches_a_fresh_session():
     fresh = EditSession(_detailizer()).run(Request(coarse, 1, 1, None, 9))
     _assert_same(state, _detailizer().detailize(coarse, 1, 1), 1, atol=2e-2)
     assert abs(len(fresh.mesh.faces) - len(result.mesh.faces)) <= 0.01 * len(fresh.mesh.faces)
+
+
+HALF_TEXTURE = GeneratorConfig(backbone_channels=(8, 8), dilations=(1, 1),
+                               head_channels=((8, 8), (8, 8)))
+
+
+@pytest.mark.parametrize("colors", ["K", "K/2", "none"])
+def test_a_new_shape_shows_its_half_result_first_and_edits_do_not(colors):
+    d = _detailizer(texture_cfg=HALF_TEXTURE if colors == "K/2" else None)
+    if colors == "none":
+        d = Detailizer(CATEGORY, d.geometry, None, d.geometry_codes, None, device="cpu")
+    assert d.color_factor == {"K": 1, "K/2": 2, "none": 8}[colors]
+    session = EditSession(d)
+    coarse = _shape()
+    half, first = session.steps(Request(coarse, 1, 1, None, 0))
+    assert (half.final, first.final) == (False, True)
+    assert half.timings["total_ms"] <= first.timings["half_ms"] <= first.timings["total_ms"]
+    # the K/2 mesh is the half result's surface, in the final mesh's units
+    h, _ = d.detailize_progressive(coarse, 1)
+    # colours at K: the K/2 mesh takes one per K/2 voxel
+    ref = extract_mesh(h.occupancy, h.colors[::2, ::2, ::2] if colors == "K" else h.colors)
+    assert ref.colors.std() > 0 if colors != "none" else (ref.colors == 178).all()
+    assert len(half.mesh.faces) == len(ref.faces) > 0
+    np.testing.assert_allclose(np.sort(half.mesh.vertices, axis=0),
+                               np.sort(ref.vertices * 2, axis=0), atol=1e-4)
+    np.testing.assert_array_equal(np.sort(half.mesh.colors, axis=0),
+                                  np.sort(ref.colors, axis=0))
+    assert half.mesh.vertices.dtype == np.float32
+    lo, hi = first.mesh.vertices.min(0), first.mesh.vertices.max(0)
+    assert (half.mesh.vertices.min(0) > lo - 2).all() and (half.mesh.vertices.max(0) < hi + 2).all()
+    np.testing.assert_array_equal(first.mesh.vertices,
+                                  EditSession(d, progressive=False).run(
+                                      Request(coarse, 1, 1, None, 0)).mesh.vertices)
+    edited = coarse.copy()
+    edited[8, 2, 4] = True
+    assert [r.final for r in session.steps(Request(edited, 1, 1, ((8, 2, 4), (9, 3, 5))))] \
+        == [True]
+
+
+def test_a_regeneration_stopped_after_its_half_result_leaves_the_session_as_it_was():
+    d = _detailizer()
+    session = EditSession(d)
+    coarse = _shape()
+    session.run(Request(coarse, 1, 1, None, 0))
+    before = session.state
+    steps = session.steps(Request(np.ones((SIDE,) * 3, bool), 2, 2, None, 1))
+    assert not next(steps).final
+    steps.close()
+    assert session.state is before
+    # an edit after it is incremental on the old shape, and right
+    edited = coarse.copy()
+    edited[8, 2, 4] = True
+    result = session.run(Request(edited, 1, 1, ((8, 2, 4), (9, 3, 5)), 2))
+    assert result.timings["incremental"] == 1
+    fresh = EditSession(d, progressive=False).run(Request(edited, 1, 1, None, 3))
+    assert len(result.mesh.faces) == len(fresh.mesh.faces)
 
 
 def test_new_styles_and_a_new_shape_leave_nothing_of_the_old_one():

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import threading
 import time
+from collections.abc import Iterator
 
 import numpy as np
 import pytest
@@ -21,16 +22,20 @@ class RecordingEngine:
     """Records what it saw, raises for a negative style.
 
     With a ``gate``, each request waits for it to be set: a test holds the engine busy for as
-    long as it needs, whatever the machine's speed.
+    long as it needs, whatever the machine's speed. With ``early``, a full regeneration yields
+    an early result (``final`` False) before its final one, as a progressive EditSession does,
+    and ``closed`` lists the requests whose final result the worker did not ask for.
     """
 
-    def __init__(self, gate: threading.Event | None = None) -> None:
+    def __init__(self, gate: threading.Event | None = None, early: bool = False) -> None:
         self.gate = gate
+        self.early = early
         self.seen: list[Request] = []
+        self.closed: list[int] = []
         self.started = threading.Event()
         self.thread: threading.Thread | None = None
 
-    def run(self, request: Request) -> Result:
+    def steps(self, request: Request) -> Iterator[Result]:
         self.thread = threading.current_thread()
         self.started.set()
         if self.gate is not None:
@@ -41,7 +46,13 @@ class RecordingEngine:
         n = int(request.coarse.sum())
         mesh = Mesh(np.zeros((n, 3), np.float32), np.zeros((0, 3), np.int32),
                     np.zeros((n, 3), np.uint8))
-        return Result(request.request_id, mesh, {"total_ms": 0.0})
+        if self.early and request.changed is None:
+            try:
+                yield Result(request.request_id, mesh, {"total_ms": 0.0}, final=False)
+            except GeneratorExit:
+                self.closed.append(request.request_id)
+                raise
+        yield Result(request.request_id, mesh, {"total_ms": 0.0})
 
 
 def _grid(n: int) -> np.ndarray:
@@ -194,7 +205,8 @@ def test_the_real_engine_behind_the_worker():
                               head_channels=((8, 8), (8, 8), (8, 8)))
         geometry = GeometryGenerator(cfg)
         with torch.no_grad():
-            geometry.outputs["to_fine"].bias.fill_(1.0)  # occupancy ~1 inside the mask
+            for out in geometry.outputs.values():  # occupancy ~1 inside the mask
+                out.bias.fill_(1.0)
         codes = torch.zeros(2, 8)
         return EditSession(Detailizer(Category("tiny", coarse=8), geometry,
                                       TextureGenerator(cfg), codes, codes, device="cpu"))
@@ -212,8 +224,11 @@ def test_the_real_engine_behind_the_worker():
         _wait_idle(worker, timeout=60)
         worker.submit(Request(grid, 5, 0, request_id=9))  # no such style: an error message
         _wait_idle(worker, timeout=60)
-        results = _collect(worker, 3, timeout=60)
-        first, last, error = results[0], results[-2], results[-1]
+        results = _collect(worker, 4, timeout=60)
+        half, first, last, error = results[0], results[1], results[-2], results[-1]
+        assert (half.request_id, half.final, first.request_id, first.final) == (1, False, 1, True)
+        assert 0 < len(half.mesh.faces) < len(first.mesh.faces)  # K/2 first, then K
+        assert first.timings["half_ms"] <= first.timings["total_ms"]
         assert first.request_id == 1 and first.timings["incremental"] == 0
         assert last.request_id == 6 and last.timings["incremental"] == 1
         assert len(last.mesh.faces) > len(first.mesh.faces) > 0  # the stroke added surface
@@ -221,3 +236,32 @@ def test_the_real_engine_behind_the_worker():
         assert "geometry style" in error.message
     finally:
         assert worker.shutdown()
+
+
+def _early_run(pending_changed: tuple | None) -> tuple[RecordingEngine, list]:
+    """A full regeneration with an early result, and a second request waiting behind it by
+    the time that early result is posted."""
+    gate = threading.Event()
+    engine = RecordingEngine(gate=gate, early=True)
+    worker = InferenceWorker(lambda: engine)
+    try:
+        worker.submit(Request(_grid(1), 0, 0, None, request_id=1))
+        assert engine.started.wait(5)
+        worker.submit(Request(_grid(2), 0, 0, pending_changed, request_id=2))
+        gate.set()
+        _wait_idle(worker)
+        return engine, [(r.request_id, r.final) for r in _collect(worker, 1)]
+    finally:
+        assert worker.shutdown()
+
+
+def test_a_waiting_regeneration_stops_a_request_after_its_early_result():
+    engine, results = _early_run(None)
+    assert results == [(1, False), (2, False), (2, True)]
+    assert engine.closed == [1]
+
+
+def test_a_waiting_edit_lets_the_request_finish():
+    engine, results = _early_run(((0, 0, 0), (1, 1, 1)))
+    assert results == [(1, False), (1, True), (2, True)]
+    assert engine.closed == []
