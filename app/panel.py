@@ -266,7 +266,7 @@ def captions(state: AppState, lay: Layout) -> None:
         text += " - waiting for the first result"
     elif not len(state.mesh.faces):
         text += " - the model gave no surface for this shape"
-    if state.figures.half_shown:
+    if state.figures.half_shown and state.figures.busy:
         text += f" - refining to {state.category.fine}^3..."
     elif state.figures.busy:
         text += " - updating..."

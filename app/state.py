@@ -38,7 +38,7 @@ class Figures:
     half_latency_ms: float | None = None
     """Submit-to-result time of the last K/2 result (a full regeneration shows it first)."""
     half_shown: bool = False
-    """The mesh shown is a K/2 result whose final one is still coming."""
+    """The mesh shown is a K/2 result: its final one is still coming, or failed."""
     timings: dict[str, float] = field(default_factory=dict)
     """The worker's own split of the last result's time, in milliseconds."""
     triangles: int = 0
@@ -164,7 +164,6 @@ def poll(state: AppState) -> int:
             f.frames_busy = 0
         elif isinstance(msg, WorkerError):
             state.figures.error = msg.message
-            state.figures.half_shown = False
             log.warning("inference failed for request %d: %s", msg.request_id, msg.message)
         if msg.request_id >= 0:  # -1: the models failed to load; the requests answer too
             state.figures.busy = msg.request_id < state.latest_sent or early
@@ -390,6 +389,11 @@ def export_result(state: AppState, path: Path) -> bool:
     """Export the latest detailed mesh with its vertex colours; False, with a message."""
     if state.mesh is None:
         tell(state, "nothing to export yet: no detailed result has arrived")
+        return False
+    if state.figures.half_shown:
+        tell(state, f"nothing exported: the result shown is the K/2 one "
+                    f"({state.category.fine // 2}^3); export when the "
+                    f"{state.category.fine}^3 one has arrived")
         return False
     try:
         export_mesh(path, state.mesh)

@@ -4,14 +4,15 @@ On a fixed set of coarse shapes (the category's bundled templates, else determin
 shapes) it times, through the same ``EditSession`` the app's worker runs:
 
 - ``full_ms``: coarse grid to mesh, whole shape (``network_ms`` + ``mesh_ms``, and the K/2
-  mesh shown first), in another style than the request before it, as after a style switch or
-  on a new shape: every block of the mesh is redone (until session 40 it was the style of the
-  request before, which left the mesher only the blocks of one brush stroke to redo);
+  mesh shown first), in another style than the request before it, as after a style switch;
+  every block of the mesh is redone, as on a new shape (until session 40 the mesher compared
+  samples on a full regeneration too, and the bench's pass, in the style of the request
+  before, left it only the blocks of one brush stroke to redo);
 - ``half_ms``: coarse grid to the K/2 mesh that the app shows first (a model with the K/2
   output; ``progressive=False`` times whole shapes without it, to show what it costs);
 - ``edit_ms``: one 3x3x3 brush stroke to the updated mesh, incremental;
-- ``edit_full_ms``: the same edited grid regenerated in full (the mesher redoes only the
-  blocks the stroke changed, so this compares the networks' share);
+- ``edit_full_ms``: the same edited grid regenerated in full, networks and every mesh block
+  (until session 40 the mesher redid only the blocks the stroke changed);
 - ``full_cpu_ms``, ``edit_cpu_ms``: the process's CPU time (all threads) in those passes, and
   ``load_average``: on a busy machine wall times grow, CPU times much less;
 - ``cpu`` and ``cpu_bf16``: the CPU's model name and its native bf16 kernels ("amx",
@@ -131,7 +132,8 @@ def _untrained(category: str, preset_name: str, device: str | None) -> Detailize
     codes = torch.randn(cat.n_styles, 8) * 0.1
     geometry = GeometryGenerator(preset.geometry)
     with torch.no_grad():  # occupancy ~1 inside the generator mask: a mesh of realistic size
-        geometry.outputs["to_fine"].bias.fill_(1.0)
+        for out in geometry.outputs.values():  # at K and at K/2
+            out.bias.fill_(1.0)
     return Detailizer(cat, geometry, TextureGenerator(preset.texture), codes, codes,
                       device=device)
 

@@ -22,7 +22,7 @@ import contextlib
 import logging
 import os
 import time
-from collections.abc import Iterator
+from collections.abc import Generator, Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -424,7 +424,8 @@ class Detailizer:
         return "to_half" in self.geometry.outputs
 
     def detailize_progressive(self, coarse: np.ndarray, geometry_style: int | StyleField,
-                              texture_style: int | None = None) -> Iterator[Detailed]:
+                              texture_style: int | None = None
+                              ) -> Generator[Detailed, None, None]:
         """``detailize`` in two steps: first the K/2 result (``Detailed.factor`` 2: the
         geometry generator's intermediate output and the final colours, which the same arrays
         hold in the second state), then, from where that pass stopped, the result at K, equal
@@ -498,6 +499,9 @@ class Detailizer:
 
 def half_mesh(state: Detailed) -> Mesh:
     """The mesh of a K/2 result (``Detailed.factor`` 2) in fine units, as the final one's."""
+    if state.factor != 2:
+        raise ValueError(f"half_mesh: expected a K/2 result (factor 2), got factor "
+                         f"{state.factor}")
     occ, colors = state.occupancy, state.colors
     if colors.shape[0] > occ.shape[0]:  # colours at K: one per K/2 voxel
         r = colors.shape[0] // occ.shape[0]
@@ -532,7 +536,7 @@ class EditSession:
         *_, result = self.steps(request)
         return result
 
-    def steps(self, request: Request) -> Iterator[Result]:
+    def steps(self, request: Request) -> Generator[Result, None, None]:
         """Detailize and mesh ``request``; timings in milliseconds.
 
         Yields the final result, after the K/2 one (``Result.final`` False) for a progressive

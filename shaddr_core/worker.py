@@ -151,7 +151,8 @@ class InferenceWorker:
             return not self._busy and self._pending is None
 
     def shutdown(self, timeout: float = 10.0) -> bool:
-        """Stop after the request in flight (a waiting one is dropped); True if the thread ended.
+        """Stop after the request in flight, or after its early result if it has one (a
+        waiting request is dropped); True if the thread ended.
 
         The thread is a daemon: if the request in flight outlasts ``timeout``, the process can
         still exit.

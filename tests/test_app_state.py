@@ -74,7 +74,8 @@ def test_a_request_comes_back_as_the_mesh_with_figures(state):
 
 
 class HalfFirstEngine:
-    """Yields a K/2 result (one triangle) first, then waits for ``gate`` to yield the final."""
+    """Yields a K/2 result (one triangle) first, then waits for ``gate`` to yield the final
+    (or to fail, for a texture style of 3)."""
 
     def __init__(self) -> None:
         self.gate = threading.Event()
@@ -84,24 +85,65 @@ class HalfFirstEngine:
                    np.zeros((3, 3), np.uint8))
         yield Result(request.request_id, tri, {"total_ms": 1.0}, final=False)
         assert self.gate.wait(10), "the test never opened the gate"
+        if (request.styles.texture[request.coarse] == 3).any():
+            raise RuntimeError("out of memory at K, say")
         yield from CubesEngine().steps(request)
 
 
-def test_a_half_result_is_shown_while_the_final_one_is_coming(tmp_path, monkeypatch):
+def _half_first_state(tmp_path, monkeypatch):
     engine = HalfFirstEngine()
-    s = _state(tmp_path, monkeypatch, lambda: engine)
+    return engine, _state(tmp_path, monkeypatch, lambda: engine)
+
+
+def _wait_for_half(s) -> None:
+    deadline = time.monotonic() + 10
+    while not (st.poll(s) and s.figures.half_shown) and time.monotonic() < deadline:
+        time.sleep(0.01)
+    assert s.figures.half_shown
+
+
+def test_a_half_result_is_shown_while_the_final_one_is_coming(tmp_path, monkeypatch):
+    engine, s = _half_first_state(tmp_path, monkeypatch)
     try:
         st.submit(s, None)
-        deadline = time.monotonic() + 10
-        while not st.poll(s) and time.monotonic() < deadline:
-            time.sleep(0.01)
+        _wait_for_half(s)
         assert s.figures.half_shown and s.figures.busy and s.figures.triangles == 1
+        assert not st.export_result(s, tmp_path / "half.glb")  # not the K/2 one, silently
+        assert "K/2" in s.messages[-1] and not (tmp_path / "half.glb").exists()
         assert s.figures.half_latency_ms > 0 and s.figures.latency_ms is None
         assert s.sent_at  # the final result is still awaited
         engine.gate.set()
         _wait(s)
         assert not s.figures.half_shown and s.figures.latency_ms >= s.figures.half_latency_ms
         assert s.figures.triangles == int(s.editor.grid.sum()) and not s.sent_at
+        assert st.export_result(s, tmp_path / "final.glb")
+    finally:
+        s.worker.shutdown()
+
+
+def test_a_failure_after_the_half_result_leaves_it_marked(tmp_path, monkeypatch):
+    engine, s = _half_first_state(tmp_path, monkeypatch)
+    try:
+        engine.gate.set()
+        st.set_texture_style(s, 3)
+        _wait(s)
+        assert "out of memory at K" in s.figures.error and not s.figures.busy
+        assert s.figures.half_shown and s.figures.triangles == 1  # the K/2 mesh, and said so
+        assert not st.export_result(s, tmp_path / "half.glb")
+    finally:
+        s.worker.shutdown()
+
+
+def test_a_regeneration_sent_during_the_refinement_wins(tmp_path, monkeypatch):
+    engine, s = _half_first_state(tmp_path, monkeypatch)
+    try:
+        first = st.submit(s, None)
+        _wait_for_half(s)
+        st.pick_style(s, 2)  # a full regeneration: the worker stops the first after its K/2
+        engine.gate.set()
+        _wait(s)
+        assert not s.figures.busy and not s.figures.half_shown and not s.sent_at
+        assert s.latest_sent > first and np.all(s.mesh.colors == 80)  # the new style's mesh
     finally:
         s.worker.shutdown()
 

@@ -10,10 +10,11 @@ import pytest
 import torch
 
 from shaddr_core.categories import Category
-from shaddr_core.detailize import Detailizer, EditSession
+from shaddr_core.detailize import Detailizer, EditSession, half_mesh
 from shaddr_core.errors import CheckpointError, GridError
 from shaddr_core.masks import generator_mask
 from shaddr_core.nets import GeneratorConfig, GeometryGenerator, TextureGenerator
+from shaddr_core.shapes import Mesh
 from shaddr_core.surface import LEVEL, extract_mesh
 from shaddr_core.train.checkpoint import atomic_save, model_from_checkpoint, new_checkpoint
 from shaddr_core.train.presets import SMOKE
@@ -86,6 +87,25 @@ def _assert_same(a, b, f: int, atol: float) -> None:
     shown = downsample_max(b.occupancy > LEVEL, f) if f > 1 else b.occupancy > LEVEL
     diff = np.abs(a.colors.astype(int) - b.colors.astype(int))[shown]
     assert diff.max(initial=0) <= 2
+
+
+def _faces(faces: np.ndarray) -> np.ndarray:
+    """Faces in a canonical order, each rotated to start at its lowest index (orientation
+    kept)."""
+    start = np.argmin(faces, axis=1)
+    faces = np.take_along_axis(faces, (start[:, None] + np.arange(3)) % 3, axis=1)
+    return faces[np.lexsort(faces.T[::-1])]
+
+
+def _assert_same_mesh(a, b, atol: float = 1e-4) -> None:
+    """The same triangles, each vertex within ``atol``, and the same vertex colours."""
+    from scipy.spatial import cKDTree
+
+    assert len(a.vertices) == len(b.vertices) and len(a.faces) == len(b.faces) > 0
+    dist, match = cKDTree(b.vertices).query(a.vertices)
+    assert dist.max() <= atol and len(np.unique(match)) == len(match)
+    np.testing.assert_array_equal(a.colors, b.colors[match])
+    np.testing.assert_array_equal(_faces(match[a.faces]), _faces(b.faces))
 
 
 def test_full_pass_equals_a_dense_pass_over_the_whole_grid():
@@ -236,6 +256,11 @@ def test_the_progressive_pass_gives_the_half_output_then_the_full_pass(symmetric
     if symmetric:
         np.testing.assert_array_equal(half.occupancy[:, :, :z], half.occupancy[:, :, z:][..., ::-1])
     assert half.occupancy.shape == (4 * 20,) * 3 and (half.occupancy > LEVEL).any()
+    # its mesh, cut to the boxes, is the whole K/2 grid's, in fine units
+    whole = extract_mesh(half.occupancy, half.colors[::2, ::2, ::2])
+    _assert_same_mesh(half_mesh(half), Mesh(whole.vertices * 2, whole.faces, whole.colors))
+    with pytest.raises(ValueError, match="factor 1"):
+        half_mesh(state)
 
 
 def test_a_model_without_the_half_output_gives_the_full_pass_alone():
@@ -398,17 +423,13 @@ def test_a_new_shape_shows_its_half_result_first_and_edits_do_not(colors):
     coarse = _shape()
     half, first = session.steps(Request(coarse, 1, 1, None, 0))
     assert (half.final, first.final) == (False, True)
-    assert half.timings["total_ms"] <= first.timings["half_ms"] <= first.timings["total_ms"]
+    assert half.timings["total_ms"] < first.timings["total_ms"]
     # the K/2 mesh is the half result's surface, in the final mesh's units
     h, _ = d.detailize_progressive(coarse, 1)
     # colours at K: the K/2 mesh takes one per K/2 voxel
     ref = extract_mesh(h.occupancy, h.colors[::2, ::2, ::2] if colors == "K" else h.colors)
     assert ref.colors.std() > 0 if colors != "none" else (ref.colors == 178).all()
-    assert len(half.mesh.faces) == len(ref.faces) > 0
-    np.testing.assert_allclose(np.sort(half.mesh.vertices, axis=0),
-                               np.sort(ref.vertices * 2, axis=0), atol=1e-4)
-    np.testing.assert_array_equal(np.sort(half.mesh.colors, axis=0),
-                                  np.sort(ref.colors, axis=0))
+    _assert_same_mesh(half.mesh, Mesh(ref.vertices * 2, ref.faces, ref.colors))
     assert half.mesh.vertices.dtype == np.float32
     lo, hi = first.mesh.vertices.min(0), first.mesh.vertices.max(0)
     assert (half.mesh.vertices.min(0) > lo - 2).all() and (half.mesh.vertices.max(0) < hi + 2).all()
@@ -427,17 +448,24 @@ def test_a_regeneration_stopped_after_its_half_result_leaves_the_session_as_it_w
     coarse = _shape()
     session.run(Request(coarse, 1, 1, None, 0))
     before = session.state
+    extent, mesh = session._extent, session.mesher.mesh()
     steps = session.steps(Request(np.ones((SIDE,) * 3, bool), 2, 2, None, 1))
     assert not next(steps).final
     steps.close()
-    assert session.state is before
+    assert session.state is before and session._extent == extent
+    _assert_same_mesh(session.mesher.mesh(), mesh, atol=0)
     # an edit after it is incremental on the old shape, and right
     edited = coarse.copy()
     edited[8, 2, 4] = True
     result = session.run(Request(edited, 1, 1, ((8, 2, 4), (9, 3, 5)), 2))
     assert result.timings["incremental"] == 1
-    fresh = EditSession(d, progressive=False).run(Request(edited, 1, 1, None, 3))
-    assert len(result.mesh.faces) == len(fresh.mesh.faces)
+    fresh = EditSession(d, progressive=False)
+    _assert_same_mesh(result.mesh, fresh.run(Request(edited, 1, 1, None, 3)).mesh, atol=1e-5)
+    # and a smaller shape after it leaves nothing of the old one
+    small = np.zeros((SIDE,) * 3, bool)
+    small[4:6, 0:2, 4:6] = True
+    _assert_same_mesh(session.run(Request(small, 0, 0, None, 4)).mesh,
+                      fresh.run(Request(small, 0, 0, None, 5)).mesh, atol=0)
 
 
 def test_new_styles_and_a_new_shape_leave_nothing_of_the_old_one():

@@ -265,3 +265,15 @@ def test_a_waiting_edit_lets_the_request_finish():
     engine, results = _early_run(((0, 0, 0), (1, 1, 1)))
     assert results == [(1, False), (1, True), (2, True)]
     assert engine.closed == []
+
+
+def test_shutdown_after_an_early_result_stops_the_request_there():
+    gate = threading.Event()
+    engine = RecordingEngine(gate=gate, early=True)
+    worker = InferenceWorker(lambda: engine)
+    worker.submit(Request(_grid(1), 0, 0, None, request_id=1))
+    assert engine.started.wait(5)
+    threading.Timer(0.5, gate.set).start()  # the early result comes while shutdown waits
+    assert worker.shutdown(timeout=5)
+    assert engine.closed == [1]
+    assert [(r.request_id, r.final) for r in worker.poll()] == [(1, False)]

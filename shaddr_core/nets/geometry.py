@@ -55,8 +55,7 @@ class GeometryGenerator(ValidGenerator):
         """The masked "half" output alone, and the activation that ``fine_after_half`` goes on
         from: a K/2 result to show while the K one is computed, at about half a pass's cost
         (the x8 layers are the other half). Arguments as ``forward``'s."""
-        if "to_half" not in self.outputs:
-            raise ValueError("this generator has no \"half\" output (half_output=False)")
+        self._check_half()
         self.check_input(coarse)
         out, x = self.head_part(self.backbone(coarse, code, level), self.head_code(code),
                                 ("half",), until="half")
@@ -66,8 +65,13 @@ class GeometryGenerator(ValidGenerator):
                         ) -> torch.Tensor:
         """The masked "fine" output from ``half``'s activation ``x`` (the same ``coarse`` and
         ``code``): the same numbers as ``forward``'s."""
+        self._check_half()
         out, _ = self.head_part(x, self.head_code(code), ("fine",), after="half")
         return self._masked(coarse, out)["fine"]
+
+    def _check_half(self) -> None:
+        if "to_half" not in self.outputs:
+            raise ValueError("this generator has no \"half\" output (half_output=False)")
 
     def _masked(self, coarse: torch.Tensor, out: dict[str, torch.Tensor]
                 ) -> dict[str, torch.Tensor]:
