@@ -16,6 +16,7 @@ from shaddr_core.formats.mesh import load_mesh
 from shaddr_core.formats.npz import load_style, save_coarse_npz
 from shaddr_core.nets import GeometryGenerator, TextureGenerator
 from shaddr_core.shapes import CoarseShape, StyleShape
+from shaddr_core.surface import LEVEL
 from shaddr_core.train.checkpoint import atomic_save, model_from_checkpoint, new_checkpoint
 from shaddr_core.train.presets import SMOKE
 from shaddr_core.voxels import upsample_nearest
@@ -247,6 +248,9 @@ def test_bench_times_an_untrained_model_of_any_preset(monkeypatch, capsys):
     result = json.loads(capsys.readouterr().out)
     assert result["model"] == "untrained, smoke preset"
     assert result["halo"] == GeometryGenerator(SMOKE.geometry).halo and result["edit_ms"] > 0
+    # the untrained model fills the mask at K/2 too: the K/2 result it times has a surface
+    half, full = bench._untrained("building", "smoke", "cpu").detailize_progressive(_house(), 0)
+    assert (half.occupancy > LEVEL).mean() > 0.5 * (full.occupancy > LEVEL).mean() > 0
     assert main(["bench", "--category", "building", "--preset", "nope"]) == 1
     assert "unknown preset 'nope'" in capsys.readouterr().err
 
