@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import threading
 import time
-from collections.abc import Iterator
+from collections.abc import Generator
 
 import numpy as np
 import pytest
@@ -35,7 +35,7 @@ class RecordingEngine:
         self.started = threading.Event()
         self.thread: threading.Thread | None = None
 
-    def steps(self, request: Request) -> Iterator[Result]:
+    def steps(self, request: Request) -> Generator[Result, None, None]:
         self.thread = threading.current_thread()
         self.started.set()
         if self.gate is not None:
