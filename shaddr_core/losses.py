@@ -4,7 +4,8 @@ A discriminator output ``d`` is (B, 1 + n_styles, ...): channel 0 the global bra
 1 + s the branch of style s. Every GAN term is ``||(d - target) * M||^2 / ||M||_1`` per sample
 (masks are 0/1), averaged over the batch; the style term uses the branch of each sample's own
 style. The weights alpha (style branch), beta (reconstruction) and gamma (the K/2 resolution)
-come from ``categories.Category``.
+come from ``categories.Category``. ``palette_loss`` is this project's addition to the texture
+reconstruction (a preset's ``texture_palette``), not the paper's.
 """
 
 from __future__ import annotations
@@ -84,3 +85,41 @@ def reconstruction_loss(pred: torch.Tensor, target: torch.Tensor,
     d = pred - target
     per_voxel = L1_SCALE * d.abs() if norm == "l1" else d ** 2
     return (_per_sample_sum(per_voxel) / area).mean()
+
+
+def _palette_directions() -> torch.Tensor:
+    """The 13 directions of a cube's axes, face diagonals and body diagonals, unit length."""
+    dirs = [(1, 0, 0), (0, 1, 0), (0, 0, 1), (1, 1, 0), (1, -1, 0), (1, 0, 1), (1, 0, -1),
+            (0, 1, 1), (0, 1, -1), (1, 1, 1), (1, 1, -1), (1, -1, 1), (-1, 1, 1)]
+    d = torch.tensor(dirs, dtype=torch.float32)
+    return d / d.norm(dim=1, keepdim=True)
+
+
+PALETTE_DIRECTIONS = _palette_directions()
+"""(13, 3): the RGB directions along which ``palette_loss`` compares colour distributions."""
+
+
+def palette_loss(pred: torch.Tensor, target: torch.Tensor, mask: torch.Tensor) -> torch.Tensor:
+    """How far the mix of colours in ``pred`` is from ``target``'s over ``mask``, wherever the
+    pixels are: a sliced 1-Wasserstein distance (the colours projected on
+    ``PALETTE_DIRECTIONS``, each projection sorted, the mean absolute difference), per
+    sample, batch mean; samples with fewer than 2 masked pixels count 0.
+
+    Where a colour's place cannot be told from the input (georgian's brick piers), the
+    reconstruction's per-pixel distance teaches the median colour there, and the brick is
+    lost; this term asks for the colours in their right shares but places none of them.
+    pred, target : (B, 3, H, W); mask : (B, 1, H, W) 0/1, the pixels both images show
+    """
+    if pred.shape != target.shape or mask.shape[0] != pred.shape[0]:
+        raise ValueError(f"palette: shapes differ: {tuple(pred.shape)}, {tuple(target.shape)},"
+                         f" mask {tuple(mask.shape)}")
+    dirs = PALETTE_DIRECTIONS.to(pred)
+    total = pred.new_zeros(())
+    for p, t, m in zip(pred, target, mask > 0.5, strict=True):
+        m = m[0]
+        if int(m.sum()) < 2:
+            continue
+        p_sorted = (dirs @ p[:, m]).sort(dim=1).values  # (13, n)
+        t_sorted = (dirs @ t[:, m]).sort(dim=1).values
+        total = total + (p_sorted - t_sorted).abs().mean()
+    return total / pred.shape[0]

@@ -11,6 +11,7 @@ from shaddr_core.losses import (
     discriminator_loss,
     generator_gan_loss,
     masked_square,
+    palette_loss,
     reconstruction_loss,
 )
 
@@ -84,3 +85,46 @@ def test_losses_reach_the_discriminator_output():
     assert d.grad[0, 0, 1] == 0  # masked out
     assert d.grad[0, 1].abs().sum() == 0  # another style's branch
     assert d.grad[0, 2, 0] != 0
+
+
+def test_palette_loss_by_hand():
+    # two pixels: pred black and black, target red and black. Along a unit direction u the
+    # sorted projections are (0, 0) against (0, u_r) in some order: mean |difference| |u_r| / 2
+    pred = torch.zeros(1, 3, 1, 2)
+    target = torch.zeros(1, 3, 1, 2)
+    target[0, 0, 0, 0] = 1.0
+    mask = torch.ones(1, 1, 1, 2)
+    u_r = (1 + 4 / 2 ** 0.5 + 4 / 3 ** 0.5) / 13  # mean |u_r| over the 13 directions
+    assert palette_loss(pred, target, mask).item() == pytest.approx(u_r / 2, rel=1e-6)
+    with pytest.raises(ValueError, match="shapes differ"):
+        palette_loss(pred, target[:, :, :, :1], mask)
+
+
+def test_palette_loss_asks_for_the_colours_not_their_places():
+    g = torch.Generator().manual_seed(0)
+    target = torch.rand(2, 3, 8, 8, generator=g)
+    mask = (torch.rand(2, 1, 8, 8, generator=g) > 0.3).float()
+    # the same colours at other pixels of the mask: nothing to pay
+    moved = target.clone()
+    for b in range(2):
+        m = mask[b, 0] > 0.5
+        pixels = target[b][:, m]
+        moved[b][:, m] = pixels[:, torch.randperm(pixels.shape[1], generator=g)]
+    assert palette_loss(moved, target, mask).item() == pytest.approx(0.0, abs=1e-6)
+    assert reconstruction_loss(moved, target, "l1").item() > 0.05  # a per-pixel term pays
+    # the median colour everywhere pays; pixels outside the mask never count
+    median = target.flatten(2).median(dim=2).values[:, :, None, None].expand_as(target)
+    loss = palette_loss(median, target, mask)
+    assert loss.item() > 0.05
+    outside = median + 5.0 * (1 - mask)
+    assert palette_loss(outside, target, mask).item() == pytest.approx(loss.item())
+    # a sample with fewer than 2 pixels counts 0 towards the batch mean
+    one = mask.clone()
+    one[1] = 0.0
+    one[1, 0, 0, 0] = 1.0
+    assert palette_loss(median, target, one).item() == pytest.approx(
+        palette_loss(median[:1], target[:1], mask[:1]).item() / 2)
+    # it has a gradient towards the target's mix
+    pred = median.clone().requires_grad_(True)
+    palette_loss(pred, target, mask).backward()
+    assert pred.grad.abs().sum() > 0 and float((pred.grad * (1 - mask)).abs().sum()) == 0.0

@@ -953,13 +953,57 @@ def test_texture_reconstruction_renders_on_the_chosen_geometry(one_thread):
                                         render(crop.target_fine, crop.colors, v).rgb,
                                         preset.texture_recon) for v in phase.views))
         phase.update = lambda optimizer, loss: None
-        return phase._recon_step(crop), expected
+        return phase._recon_step(crop)[0], expected
 
     generated, expected = loss_and_expected("generated")
     truth, _ = loss_and_expected("truth")
     assert expected["generated"] != pytest.approx(expected["truth"])  # the geometries differ
     assert generated == pytest.approx(expected["generated"], rel=1e-5)
     assert truth == pytest.approx(expected["truth"], rel=1e-5)
+
+
+def test_the_palette_term_joins_the_texture_reconstruction_at_its_weight(one_thread):
+    from shaddr_core.losses import palette_loss
+    from shaddr_core.train.texture import TexturePhase
+
+    category, d, sampler, state = _texture_start()
+    crop = sampler.style(1)
+
+    def step(weight: float) -> tuple[tuple[float, float], float, tuple[str, ...], float]:
+        """The recon step's terms, the loss it hands to the optimizer, the phase's loss
+        names, and the palette term computed here from the same colours."""
+        preset = replace(PRESETS["smoke"], texture_palette=weight,
+                         texture_recon_geometry="truth")
+        torch.manual_seed(1)
+        phase = TexturePhase(preset, category, 2, d, state)
+        seen = []
+        phase.update = lambda optimizer, loss: seen.append(float(loss.detach()))
+        with torch.no_grad():
+            rgb = phase._colors(phase.model_ddp, crop.coarse, crop.level, crop.style)
+            views = [(render(crop.target_fine, rgb, v), render(crop.target_fine, crop.colors, v))
+                     for v in phase.views]
+            palette = float(sum(palette_loss(o.rgb, t.rgb, o.alpha * t.alpha) for o, t in views))
+        return phase._recon_step(crop), seen[0], phase.loss_names, palette
+
+    (recon0, pal0), handed0, names0, palette = step(0.0)
+    (recon2, pal2), handed2, names2, _ = step(2.0)
+    assert names0 == ("d", "g", "recon") and names2 == ("d", "g", "recon", "palette")
+    assert pal0 == 0.0 and handed0 == pytest.approx(category.beta * recon0, rel=1e-6)
+    assert recon2 == recon0 and palette > 0 and pal2 == pytest.approx(palette, rel=1e-5)
+    assert handed2 == pytest.approx(category.beta * (recon2 + 2.0 * pal2), rel=1e-5)
+
+
+def test_a_run_that_gains_a_loss_term_keeps_its_earlier_rows(data, tmp_path, one_thread):
+    out = tmp_path / "run"
+    assert cli_main(_train_args(data, out, 3)) == 0  # both phases, 3 iterations each
+    more = _train_args(data, out, 6, "--phase", "texture", "--resume", "--set",
+                       "texture_palette=1", "--set", "texture_recon_geometry=truth")
+    assert cli_main(more) == 0
+    rows = (out / "losses_texture.csv").read_text().splitlines()
+    header = rows[0].split(",")
+    palette = [r.split(",")[header.index("palette")] for r in rows[1:]]
+    assert len(palette) == 6 and palette[:3] == ["nan"] * 3
+    assert all(float(v) > 0 for v in palette[3:])
 
 
 @pytest.mark.parametrize("half_recon", [False, True])

@@ -18,7 +18,9 @@ log = logging.getLogger(__name__)
 class LossLog:
     """``losses_<phase>.csv``: one row per iteration (step, seconds, then each loss).
 
-    On resume, rows past the checkpoint's step are dropped: they are about to be redone.
+    On resume, rows past the checkpoint's step are dropped: they are about to be redone. A
+    run that goes on with a new loss term (a preset field set) keeps its earlier rows, with
+    that term empty.
     """
 
     def __init__(self, path: Path, loss_names: tuple[str, ...], resume_step: int) -> None:
@@ -33,7 +35,8 @@ class LossLog:
 
     def read(self) -> list[dict[str, str]]:
         with open(self.path, newline="") as f:
-            return [r for r in csv.DictReader(f) if set(r) == set(self.columns)]
+            rows = [r for r in csv.DictReader(f) if set(r) <= set(self.columns)]
+        return [{c: r.get(c) or "nan" for c in self.columns} for r in rows]
 
     def append(self, step: int, seconds: float, losses: dict[str, float]) -> None:
         row = {"step": step, "seconds": f"{seconds:.4f}"}

@@ -88,6 +88,11 @@ class TrainPreset:
     "generated" (the paper's: the frozen geometry generator's output, whose openings need not
     be where the exemplar's are, so a pixel compares a pier's colour with a window's) or
     "truth" (the exemplar's own geometry: each colour is compared where it belongs)."""
+    texture_palette: float = 0.0
+    """Weight of a palette term beside each texture reconstruction term, relative to it: the
+    distance between the mixes of colours of the rendered and the target view, wherever the
+    pixels are (``losses.palette_loss``), so that a colour whose place the generator cannot
+    tell is still asked for in its share. 0 = the paper's reconstruction alone."""
     lr: float = 1e-4
     """Adam learning rate of every optimizer (codes included)."""
     ema: float = 0.0

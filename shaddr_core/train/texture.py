@@ -6,7 +6,8 @@ renderer: each view's first-hit image (RGB + alpha) of the generated geometry. O
 a discriminator step over all views, a generator step on the same generated crop (sum over
 views of global + alpha * style), then reconstruction steps (the rendered views of a style's
 own crop, weight beta; on the generated geometry, or with ``texture_recon_geometry`` "truth"
-on the style's own). Both weights are the category's unless the preset replaces them
+on the style's own), each with a palette term beside it when the preset has one
+(``texture_palette``). Both weights are the category's unless the preset replaces them
 (``texture_alpha``, ``texture_beta``).
 """
 
@@ -17,7 +18,12 @@ import torch.nn.functional as F
 from torch import nn
 
 from shaddr_core.categories import Category
-from shaddr_core.losses import discriminator_loss, generator_gan_loss, reconstruction_loss
+from shaddr_core.losses import (
+    discriminator_loss,
+    generator_gan_loss,
+    palette_loss,
+    reconstruction_loss,
+)
 from shaddr_core.nets import GeometryGenerator, StyleCodes, TextureGenerator
 from shaddr_core.nets.discriminators import output_size, texture_discriminator
 from shaddr_core.render import render, views_for
@@ -74,6 +80,8 @@ class TexturePhase(Phase):
     def __init__(self, preset: TrainPreset, category: Category, n_styles: int, d: ddp.Dist,
                  geometry_models: dict) -> None:
         super().__init__(preset, d)
+        if preset.texture_palette:
+            self.loss_names = (*self.loss_names, "palette")
         self.category = category
         self.alpha = category.alpha_texture if preset.texture_alpha is None \
             else preset.texture_alpha
@@ -154,19 +162,23 @@ class TexturePhase(Phase):
         self.update(self.opt_g, loss)
         return float(loss.detach())
 
-    def _recon_step(self, crop: Crop) -> float:
+    def _recon_step(self, crop: Crop) -> tuple[float, float]:
+        """One reconstruction step; returns its reconstruction and palette terms."""
         if self.preset.texture_recon_geometry == "truth":
             geo = crop.target_fine
             rgb = self._colors(self.model_ddp, crop.coarse, crop.level, crop.style)
         else:
             geo, rgb = self._generate(self.model_ddp, crop.coarse, crop.level, crop.style)
         loss = crop.coarse.new_zeros(())
+        palette = crop.coarse.new_zeros(())
         for v in self.views:
-            target = render(crop.target_fine, crop.colors, v).rgb
-            loss = loss + reconstruction_loss(render(geo, rgb, v).rgb, target,
-                                              self.preset.texture_recon)
-        self.update(self.opt_g, self.beta * loss)
-        return float(loss.detach())
+            target = render(crop.target_fine, crop.colors, v)
+            out = render(geo, rgb, v)
+            loss = loss + reconstruction_loss(out.rgb, target.rgb, self.preset.texture_recon)
+            if self.preset.texture_palette:
+                palette = palette + palette_loss(out.rgb, target.rgb, out.alpha * target.alpha)
+        self.update(self.opt_g, self.beta * (loss + self.preset.texture_palette * palette))
+        return float(loss.detach()), float(palette.detach())
 
     def step(self, step: int, sampler: CropSampler) -> dict[str, float]:
         """One iteration; returns its losses (``loss_names``)."""
@@ -180,8 +192,10 @@ class TexturePhase(Phase):
         losses = {"d": self._d_step(real, geo, rgb.detach(), real_masks, fake_masks),
                   "g": self._g_step(real, geo, rgb, fake_masks)}
         n = self.preset.recon_steps_at(step)
-        losses["recon"] = sum(self._recon_step(sampler.style(sampler.random_style()))
-                              for _ in range(n)) / n
+        terms = [self._recon_step(sampler.style(sampler.random_style())) for _ in range(n)]
+        losses["recon"] = sum(t[0] for t in terms) / n
+        if self.preset.texture_palette:
+            losses["palette"] = sum(t[1] for t in terms) / n
         return losses
 
     def preview_generate(self, coarse: torch.Tensor, level: int, style: int
