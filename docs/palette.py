@@ -20,9 +20,8 @@ sys.path.insert(0, str(REPO))
 
 from shaddr_core.detailize import Detailizer, load_detailizer  # noqa: E402
 from shaddr_core.formats import load_coarse  # noqa: E402
-from shaddr_core.gallery import VIEW  # noqa: E402
-from shaddr_core.preview import contact_sheet, render_mesh, save_png  # noqa: E402
-from shaddr_core.surface import extract_mesh  # noqa: E402
+from shaddr_core.gallery import render_result  # noqa: E402
+from shaddr_core.preview import contact_sheet, save_png  # noqa: E402
 
 SHAPES = (("cabin", 0), ("castle", 1), ("townhouse", 2), ("villa", 7))
 """Templates and the style (0-based) each is shown in."""
@@ -37,9 +36,7 @@ def main(before: str) -> None:
         coarse = load_coarse(REPO / "assets" / "templates" / "building" / f"{name}.npz",
                              "building").occupancy
         for label, detailizer in models:
-            state = detailizer.detailize(coarse, style)
-            images.append(render_mesh(extract_mesh(state.occupancy, state.colors),
-                                      (SIZE, SIZE), VIEW))
+            images.append(render_result(detailizer, coarse, style, SIZE))
             titles.append(f"{name}, {detailizer.style_names[style]}: {label}")
     sheet = contact_sheet(images, titles, columns=4, tile=384)
     print(save_png(np.asarray(sheet), REPO / "docs" / "palette.png"))

@@ -102,17 +102,15 @@ PALETTE_DIRECTIONS = _palette_directions()
 def palette_loss(pred: torch.Tensor, target: torch.Tensor, mask: torch.Tensor) -> torch.Tensor:
     """How far the mix of colours in ``pred`` is from ``target``'s over ``mask``, wherever the
     pixels are: a sliced 1-Wasserstein distance (the colours projected on
-    ``PALETTE_DIRECTIONS``, each projection sorted, the mean absolute difference), per
-    sample, batch mean; samples with fewer than 2 masked pixels count 0.
+    ``PALETTE_DIRECTIONS``, each projection sorted, the mean absolute difference), in float32,
+    per sample, batch mean; samples with fewer than 2 masked pixels count 0.
 
-    Where a colour's place cannot be told from the input (georgian's brick piers), the
-    reconstruction's per-pixel distance teaches the median colour there, and the brick is
-    lost; this term asks for the colours in their right shares but places none of them.
     pred, target : (B, 3, H, W); mask : (B, 1, H, W) 0/1, the pixels both images show
     """
-    if pred.shape != target.shape or mask.shape[0] != pred.shape[0]:
+    if pred.shape != target.shape or mask.shape != (pred.shape[0], 1, *pred.shape[2:]):
         raise ValueError(f"palette: shapes differ: {tuple(pred.shape)}, {tuple(target.shape)},"
                          f" mask {tuple(mask.shape)}")
+    pred, target = pred.float(), target.float()
     dirs = PALETTE_DIRECTIONS.to(pred)
     total = pred.new_zeros(())
     for p, t, m in zip(pred, target, mask > 0.5, strict=True):

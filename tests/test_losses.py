@@ -98,6 +98,8 @@ def test_palette_loss_by_hand():
     assert palette_loss(pred, target, mask).item() == pytest.approx(u_r / 2, rel=1e-6)
     with pytest.raises(ValueError, match="shapes differ"):
         palette_loss(pred, target[:, :, :, :1], mask)
+    with pytest.raises(ValueError, match="shapes differ"):
+        palette_loss(pred, target, mask[:, 0])  # a mask without its channel
 
 
 def test_palette_loss_asks_for_the_colours_not_their_places():

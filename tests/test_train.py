@@ -535,6 +535,8 @@ def test_override_preset_replaces_fields_and_names_bad_ones():
     assert TrainPreset.from_dict(p.to_dict()) == p  # what the checkpoint stores
     with pytest.raises(ValueError, match="texture_recon_geometry: 'mesh'"):
         replace(cpu, texture_recon_geometry="mesh")  # a preset is checked when it is made
+    with pytest.raises(ValueError, match="texture_palette: -1 is below 0"):
+        replace(cpu, texture_palette=-1)
     for bad, match in (("nope=1", "no such preset field"), ("warmup_steps=1.5", "expected int"),
                        ("augment=1", "expected bool"), ("lr", "FIELD=VALUE"),
                        ("geometry=1", "one of its fields"), ("geometry.nope=1", "no field"),
@@ -962,7 +964,8 @@ def test_texture_reconstruction_renders_on_the_chosen_geometry(one_thread):
     assert truth == pytest.approx(expected["truth"], rel=1e-5)
 
 
-def test_the_palette_term_joins_the_texture_reconstruction_at_its_weight(one_thread):
+@pytest.mark.parametrize("on", ["generated", "truth"])
+def test_the_palette_term_joins_the_texture_reconstruction_at_its_weight(on, one_thread):
     from shaddr_core.losses import palette_loss
     from shaddr_core.train.texture import TexturePhase
 
@@ -971,18 +974,21 @@ def test_the_palette_term_joins_the_texture_reconstruction_at_its_weight(one_thr
 
     def step(weight: float) -> tuple[tuple[float, float], float, tuple[str, ...], float]:
         """The recon step's terms, the loss it hands to the optimizer, the phase's loss
-        names, and the palette term computed here from the same colours."""
-        preset = replace(PRESETS["smoke"], texture_palette=weight,
-                         texture_recon_geometry="truth")
+        names, and the palette term computed here from the same colours, over the pixels
+        that both the render on the chosen geometry and the exemplar's show."""
+        preset = replace(PRESETS["smoke"], texture_palette=weight, texture_recon_geometry=on)
         torch.manual_seed(1)
         phase = TexturePhase(preset, category, 2, d, state)
         seen = []
         phase.update = lambda optimizer, loss: seen.append(float(loss.detach()))
         with torch.no_grad():
-            rgb = phase._colors(phase.model_ddp, crop.coarse, crop.level, crop.style)
-            views = [(render(crop.target_fine, rgb, v), render(crop.target_fine, crop.colors, v))
+            geo, rgb = phase._generate(phase.model_ddp, crop.coarse, crop.level, crop.style)
+            geo = crop.target_fine if on == "truth" else geo
+            views = [(render(geo, rgb, v), render(crop.target_fine, crop.colors, v))
                      for v in phase.views]
             palette = float(sum(palette_loss(o.rgb, t.rgb, o.alpha * t.alpha) for o, t in views))
+            if on == "generated":  # the two renders show different pixels
+                assert any(not torch.equal(o.alpha, t.alpha) for o, t in views)
         return phase._recon_step(crop), seen[0], phase.loss_names, palette
 
     (recon0, pal0), handed0, names0, palette = step(0.0)
@@ -1004,6 +1010,28 @@ def test_a_run_that_gains_a_loss_term_keeps_its_earlier_rows(data, tmp_path, one
     palette = [r.split(",")[header.index("palette")] for r in rows[1:]]
     assert len(palette) == 6 and palette[:3] == ["nan"] * 3
     assert all(float(v) > 0 for v in palette[3:])
+    recon = [r.split(",")[header.index("recon")] for r in rows[1:]]
+    assert all(math.isfinite(float(v)) for v in recon)  # the earlier rows' terms are kept
+
+
+def test_a_loss_log_keeps_its_rows_and_plots_when_its_columns_change(tmp_path, caplog):
+    from shaddr_core.train.monitor import LossLog
+
+    path = tmp_path / "losses_texture.csv"
+    old = LossLog(path, ("d", "recon"), 0)
+    for step in range(500):
+        old.append(step, 0.1, {"d": 1.0, "recon": 0.5})
+    more = LossLog(path, ("d", "recon", "palette"), 500)  # a run that gains a term
+    for step in range(500, 505):
+        more.append(step, 0.1, {"d": 1.0, "recon": 0.5, "palette": 0.3})
+    rows = more.read()
+    assert len(rows) == 505 and rows[0]["palette"] == "nan" and rows[-1]["palette"] == "0.3"
+    more.plot(tmp_path / "more.png", "gained")  # 5 palette values under 505 rows
+    assert (tmp_path / "more.png").stat().st_size > 0
+    with caplog.at_level("WARNING", logger="shaddr_core.train.monitor"):
+        fewer = LossLog(path, ("d", "recon"), 505)  # and one that drops it again
+    assert len(fewer.read()) == 505 and "palette" in caplog.text
+    assert rows[0]["recon"] == fewer.read()[0]["recon"] == "0.5"
 
 
 @pytest.mark.parametrize("half_recon", [False, True])

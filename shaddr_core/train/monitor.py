@@ -19,8 +19,8 @@ class LossLog:
     """``losses_<phase>.csv``: one row per iteration (step, seconds, then each loss).
 
     On resume, rows past the checkpoint's step are dropped: they are about to be redone. A
-    run that goes on with a new loss term (a preset field set) keeps its earlier rows, with
-    that term empty.
+    run that goes on with a loss term more or less (a preset field set) keeps its earlier
+    rows: a new term reads "nan" in them, a dropped one is left out (with a warning).
     """
 
     def __init__(self, path: Path, loss_names: tuple[str, ...], resume_step: int) -> None:
@@ -34,9 +34,15 @@ class LossLog:
             writer.writerows(rows)
 
     def read(self) -> list[dict[str, str]]:
+        """The file's rows in this log's columns ("nan" where a row has none)."""
         with open(self.path, newline="") as f:
-            rows = [r for r in csv.DictReader(f) if set(r) <= set(self.columns)]
-        return [{c: r.get(c) or "nan" for c in self.columns} for r in rows]
+            reader = csv.DictReader(f)
+            dropped = [c for c in reader.fieldnames or [] if c not in self.columns]
+            rows = [{c: r.get(c) or "nan" for c in self.columns} for r in reader if r.get("step")]
+        if dropped:
+            log.warning("%s: the columns %s are no longer logged; their values are dropped",
+                        self.path, ", ".join(dropped))
+        return rows
 
     def append(self, step: int, seconds: float, losses: dict[str, float]) -> None:
         row = {"step": step, "seconds": f"{seconds:.4f}"}
@@ -58,10 +64,10 @@ class LossLog:
         names = self.columns[2:]
         fig, axes = plt.subplots(len(names), 1, figsize=(8, 2.2 * len(names)), sharex=True,
                                  squeeze=False)
-        window = max(1, len(rows) // 50)
         for ax, name in zip(axes[:, 0], names, strict=True):
             values = np.array([float(r[name]) for r in rows])
             ok = np.isfinite(values) & (values > 0)
+            window = max(1, int(ok.sum()) // 50)  # over this column's values alone
             if ok.any():
                 ax.plot(steps[ok], values[ok], lw=0.5, alpha=0.4)
                 smooth = np.convolve(values[ok], np.ones(window) / window, mode="valid")

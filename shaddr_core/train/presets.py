@@ -89,10 +89,11 @@ class TrainPreset:
     be where the exemplar's are, so a pixel compares a pier's colour with a window's) or
     "truth" (the exemplar's own geometry: each colour is compared where it belongs)."""
     texture_palette: float = 0.0
-    """Weight of a palette term beside each texture reconstruction term, relative to it: the
-    distance between the mixes of colours of the rendered and the target view, wherever the
-    pixels are (``losses.palette_loss``), so that a colour whose place the generator cannot
-    tell is still asked for in its share. 0 = the paper's reconstruction alone."""
+    """Weight (>= 0) of a palette term beside each texture reconstruction term, relative to
+    it: the distance between the mixes of colours of the rendered and the target view,
+    wherever the pixels are (``losses.palette_loss``). Where the generator cannot tell which
+    of a style's colours goes where, a per-pixel term teaches the median colour there; this
+    one asks for each colour in its share and places none. 0 = no palette term."""
     lr: float = 1e-4
     """Adam learning rate of every optimizer (codes included)."""
     ema: float = 0.0
@@ -119,6 +120,8 @@ class TrainPreset:
             if getattr(self, key) not in words:
                 raise ValueError(f"{key}: {getattr(self, key)!r} is not one of "
                                  + ", ".join(repr(w) for w in words))
+        if self.texture_palette < 0:
+            raise ValueError(f"texture_palette: {self.texture_palette} is below 0")
 
     def steps(self, phase: str) -> int:
         return self.geometry_steps if phase == "geometry" else self.texture_steps
