@@ -110,24 +110,26 @@ class _Patch:
     seam: np.ndarray
 
 
-def _on_edges(vol: np.ndarray, local: np.ndarray, start: np.ndarray,
+def _on_edges(vol: np.ndarray, local: np.ndarray, axis: np.ndarray, start: np.ndarray,
               level: float) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """Vertices on cell edges: exact integers in two coordinates.
 
-    local : (n, 3) block coordinates -> lo : (n, 3) padded index of the edge's lower sample,
-    axis : (n,), positions : (n, 3) float32 padded coordinates, inside : (n, 3) the inside sample
+    local : (n, 3) block coordinates; axis : (n,) the one fractional coordinate of each ->
+    lo : (n, 3) padded index of the edge's lower sample, base : (n,) its flat (C order) index,
+    positions : (n, 3) float32 padded coordinates, inside : (n, 3) the inside sample
     """
     rows = np.arange(len(local))
-    axis = np.argmin(local == np.rint(local), axis=1)  # the one fractional coordinate
     lo = np.floor(local).astype(np.int64) + start
-    hi = lo.copy()
-    hi[rows, axis] += 1
-    v0 = vol[lo[:, 0], lo[:, 1], lo[:, 2]]
-    v1 = vol[hi[:, 0], hi[:, 1], hi[:, 2]]
+    step = np.array([vol.shape[1] * vol.shape[2], vol.shape[2], 1], np.int64)
+    base = lo @ step
+    flat = vol.reshape(-1)
+    v0 = flat[base]
+    v1 = flat[base + step[axis]]
     positions = lo.astype(np.float32)
     positions[rows, axis] += (np.float32(level) - v0) / (v1 - v0)
-    inside = np.where((v0 > v1)[:, None], lo, hi)
-    return lo, axis, positions, inside
+    inside = lo.copy()
+    inside[rows, axis] += v0 <= v1  # the upper sample where it is the inside one
+    return lo, base, positions, inside
 
 
 def _in_cells(vol: np.ndarray, local: np.ndarray, start: np.ndarray,
@@ -163,21 +165,23 @@ def _patch(vol: np.ndarray, colors: np.ndarray, f: int, start: np.ndarray, stop:
     local, faces, _, _ = marching_cubes(sub, level, gradient_direction="ascent",
                                         allow_degenerate=True)
     n = len(local)
-    centre = np.count_nonzero(local == np.rint(local), axis=1) < 2
-    edge = ~centre
+    integral = local == np.rint(local)
+    centre = np.count_nonzero(integral, axis=1) < 2
     positions = np.empty((n, 3), np.float32)
     inside = np.empty((n, 3), np.int64)
     keys = np.empty(n, np.int64)
     seam = np.zeros(n, bool)
-    p = vol.shape
-    lo, axis, positions[edge], inside[edge] = _on_edges(vol, local[edge], start, level)
-    keys[edge] = ((axis * p[0] + lo[:, 0]) * p[1] + lo[:, 1]) * p[2] + lo[:, 2]
+    edge = ~centre
+    axis = np.argmin(integral[edge], axis=1)  # the one fractional coordinate
+    lo, base, positions[edge], inside[edge] = _on_edges(vol, local[edge], axis, start, level)
+    # an edge's key: its axis, then its lower sample's flat index; a cell's: 3, then its corner
+    keys[edge] = axis * vol.size + base
     on_plane = lo % block == 0
-    on_plane[np.arange(len(lo)), axis] = False  # the edge runs along its axis, inside one block
+    on_plane[np.arange(len(axis)), axis] = False  # the edge runs along its axis, in one block
     seam[edge] = on_plane.any(axis=1)
     if centre.any():
         cell, positions[centre], inside[centre] = _in_cells(vol, local[centre], start, level)
-        keys[centre] = ((3 * p[0] + cell[:, 0]) * p[1] + cell[:, 1]) * p[2] + cell[:, 2]
+        keys[centre] = 3 * vol.size + np.ravel_multi_index(cell.T, vol.shape)
     positions -= np.float32(0.5)  # padded sample index -> mesh units (voxel centre at i + 0.5)
     return _Patch(positions, faces.astype(np.int64), _vertex_colors(colors, f, inside),
                   keys, seam)
