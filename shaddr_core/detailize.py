@@ -157,6 +157,8 @@ class Detailizer:
             # Denormal activations cost about 15% of a pass with trained weights; threads that
             # this one starts (torch's pool) inherit the setting.
             torch.set_flush_denormal(True)
+        if texture is not None and texture.guide_layer is not None:
+            texture.guide_crop(geometry)  # ValueError if it cannot read this geometry
         self.geometry = self._prepare(geometry)
         self.texture = None if texture is None else self._prepare(texture)
         self.geometry_codes = geometry_codes.detach().float().to(self.device)
@@ -213,8 +215,11 @@ class Detailizer:
                 raise CheckpointError(path, f"{label}: expected ({n}, {CODE_DIM}) for "
                                             f"{n} styles, got {tuple(table.shape)}")
         log.info("loaded %s (%s, %d styles, steps %s)", path, name, n, model.steps)
-        return cls(model.category, model.geometry, model.texture, model.geometry_codes,
-                   model.texture_codes, device, precision, model.style_names)
+        try:
+            return cls(model.category, model.geometry, model.texture, model.geometry_codes,
+                       model.texture_codes, device, precision, model.style_names)
+        except ValueError as exc:
+            raise CheckpointError(path, str(exc)) from None
 
     def _prepare(self, net: torch.nn.Module) -> torch.nn.Module:
         net = net.to(self.device).eval().to(memory_format=torch.channels_last_3d)
@@ -306,15 +311,17 @@ class Detailizer:
                                                     enabled=self.precision == "bf16"):
             yield
 
-    def _colors(self, inp: BoxInputs, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
-        """Colours of the coarse voxels ``[lo, hi)``: (8 n0 / f, ..., 3) uint8 (in ``_mode``)."""
+    def _colors(self, inp: BoxInputs, lo: np.ndarray, hi: np.ndarray, x4: torch.Tensor
+                ) -> np.ndarray:
+        """Colours of the coarse voxels ``[lo, hi)``: (8 n0 / f, ..., 3) uint8 (in ``_mode``);
+        ``x4``: the geometry generator's x4 activation of the box (``to_x4``)."""
         if self.texture is None:
             rgb = np.empty((*(hi - lo), 3), np.uint8)
             rgb[...] = UNTEXTURED
             return rgb
         t = self.texture
         rgb = t(inp.cut(t, inp.x), inp.cut(t, inp.gcode), inp.cut(t, inp.tcode),
-                inp.level(t))[t.output_name][0]
+                inp.level(t), t.align_guide(self.geometry, x4))[t.output_name][0]
         # (3, D, H, W) channels-last in memory -> (D, H, W, 3) in memory order, then uint8
         rgb = (rgb.permute(1, 2, 3, 0).float().clamp(0, 1) * 255).round().to(torch.uint8)
         return rgb.cpu().numpy()
@@ -327,9 +334,11 @@ class Detailizer:
         """
         inp = self._inputs(coarse, lo, hi, styles)
         g = self.geometry
+        x, code = inp.cut(g, inp.x), inp.cut(g, inp.gcode)
         with self._mode():
-            occ = g(inp.cut(g, inp.x), inp.cut(g, inp.gcode), ("fine",), inp.level(g))["fine"]
-            return _numpy(occ), self._colors(inp, lo, hi)
+            _, x4 = g.to_x4(x, code, level=inp.level(g))
+            rgb = self._colors(inp, lo, hi, x4)
+            return _numpy(g.from_x4(x, code, x4)), rgb
 
     # ----- full and incremental passes ---------------------------------------------------------
 
@@ -446,15 +455,17 @@ class Detailizer:
             lo, hi = np.array(region[0]), np.array(region[1])
             inp = self._inputs(state.coarse, lo, hi, state.styles)
             with self._mode():
-                occ, x = g.half(inp.cut(g, inp.x), inp.cut(g, inp.gcode), inp.level(g))
-                self._put(half.occupancy, _numpy(occ), lo, hi, 2)
-                self._put(state.colors, self._colors(inp, lo, hi), lo, hi, self.color_factor)
-            rest.append((lo, hi, inp, x))
+                out, x4 = g.to_x4(inp.cut(g, inp.x), inp.cut(g, inp.gcode), ("half",),
+                                  inp.level(g))
+                self._put(half.occupancy, _numpy(out["half"]), lo, hi, 2)
+                self._put(state.colors, self._colors(inp, lo, hi, x4), lo, hi,
+                          self.color_factor)
+            rest.append((lo, hi, inp, x4))
             half.box = union_box(half.box, self._written(lo, hi))
         yield half
-        for lo, hi, inp, x in rest:
+        for lo, hi, inp, x4 in rest:
             with self._mode():
-                occ = g.fine_after_half(inp.cut(g, inp.x), inp.cut(g, inp.gcode), x)
+                occ = g.from_x4(inp.cut(g, inp.x), inp.cut(g, inp.gcode), x4)
             self._put(state.occupancy, _numpy(occ), lo, hi, 1)
         state.box = half.box
         yield state

@@ -481,3 +481,55 @@ def test_new_styles_and_a_new_shape_leave_nothing_of_the_old_one():
     xz = result.mesh.vertices[:, [0, 2]]
     assert xz.min() > 8 * 2 - 1 and xz.max() < 8 * 8 + 1
     assert result.mesh.vertices[:, 1].max() < 8 * 5 + 1
+
+
+GUIDED_TEXTURE = replace(HALF_TEXTURE, geometry_features=8)
+"""Colours at K/2 that also read the geometry's x4 activation (TINY's x4 stage: 8 channels)."""
+
+
+@pytest.mark.parametrize("symmetric", [False, True], ids=["whole", "mirrored"])
+def test_a_texture_reading_the_geometry_is_exact_in_boxes_updates_and_progressive_passes(
+        symmetric):
+    category = replace(WIDE, symmetric=symmetric)
+    d = _detailizer(category, precision="fp32", texture_cfg=GUIDED_TEXTURE)
+    coarse = _two_blocks()
+    if symmetric:
+        coarse = coarse | coarse[:, :, ::-1]
+    state = d.detailize(coarse, 1, 2)
+    assert len(state.regions) > 1
+    # a dense pass: the geometry's x4 activation of the whole grid, cut to the texture's reach
+    geometry, texture, gcodes, tcodes = _nets(cfg=TINY, texture_cfg=GUIDED_TEXTURE)
+    with torch.no_grad():
+        x = _padded(coarse, geometry.halo)
+        _, x4 = geometry.to_x4(x, gcodes[1:2])
+        xt = _padded(coarse, texture.halo)
+        rgb = texture(xt, gcodes[1:2], tcodes[2:3],
+                      guide=texture.align_guide(geometry, x4))["half"][0]
+    mask = generator_mask(coarse, 4)
+    z = 40 if symmetric else 0  # a symmetric category generates the upper half
+    mask[:, :, :z] = False
+    expected = np.round(np.clip(rgb.permute(1, 2, 3, 0).numpy(), 0, 1) * 255)[mask]
+    assert np.abs(state.colors[mask].astype(int) - expected).max() <= 1
+    # the colours follow the guide: without its weights they are other colours
+    with torch.no_grad():
+        texture.head_layers[texture.guide_layer].conv.weight[:, 8:] = 0
+        unguided = texture(xt, gcodes[1:2], tcodes[2:3],
+                           guide=texture.align_guide(geometry, x4))["half"][0]
+    assert (unguided - rgb).abs().max() > 2 / 255  # other uint8 colours
+    half, final = d.detailize_progressive(coarse, 1, 2)
+    np.testing.assert_array_equal(final.colors, state.colors)
+    np.testing.assert_array_equal(final.occupancy, state.occupancy)
+    for edit in ((slice(15, 19), slice(0, 3), slice(14, 19)), (slice(4, 16), slice(0, 1),
+                                                               slice(4, 15))):
+        coarse = coarse.copy()
+        coarse[edit] ^= True
+        state = d.update(state, coarse)
+        _assert_same(state, d.detailize(coarse, 1, 2), d.color_factor, atol=1e-5)
+
+
+def test_a_texture_reading_other_geometry_features_is_refused():
+    geometry, _, gcodes, tcodes = _nets()
+    texture = TextureGenerator(replace(HALF_TEXTURE, geometry_features=4))
+    with pytest.raises(ValueError, match="reads 4 geometry features, the geometry "
+                                         "generator's x4 stage has 8"):
+        Detailizer(CATEGORY, geometry, texture, gcodes, tcodes, device="cpu")

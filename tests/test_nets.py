@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import numpy as np
 import pytest
 import torch
@@ -146,12 +148,14 @@ def test_the_half_output_first_then_the_rest_give_one_forward_pass(field):
     z = torch.randn(1, 8, *x.shape[2:]) if field else torch.randn(1, 8)
     with torch.no_grad():
         full = g(x, z)
-        half, rest = g.half(x, z)
-        fine = g.fine_after_half(x, z, rest)
-    assert torch.equal(half, full["half"]) and torch.equal(fine, full["fine"])
+        out, rest = g.to_x4(x, z, ("half",))
+        fine = g.from_x4(x, z, rest)
+        none, _ = g.to_x4(x, z)
+    half = out["half"]
+    assert torch.equal(half, full["half"]) and torch.equal(fine, full["fine"]) and not none
     assert half.shape[2:] == (12, 16, 20) and fine.shape[2:] == (24, 32, 40)
     with pytest.raises(ValueError, match="no \"half\" output"):
-        GeometryGenerator(TINY, half_output=False).half(x, z)
+        GeometryGenerator(TINY, half_output=False).to_x4(x, z, ("half",))
 
 
 def test_alignment_a_code_change_spreads_symmetrically_around_its_voxel():
@@ -334,3 +338,45 @@ def test_a_cpu_preset_training_crop_takes_no_native_few_channel_convolution():
     native = [e.input_shapes[0] for e in prof.key_averages(group_by_input_shape=True)
               if e.key in NATIVE_CONV3D and 1 < e.input_shapes[0][1] <= 16]
     assert out["fine"].shape[-1] == 48 and not native, native
+
+
+def test_a_texture_generator_reads_the_geometry_features_in_place_from_zero_weights():
+    g = GeometryGenerator(TINY).double()
+    half = replace(TINY, head_channels=((6, 5), (5, 4)))  # colours at x4, as on CPU
+    plain = TextureGenerator(half).double()
+    guided = TextureGenerator(replace(half, geometry_features=4)).double()
+    assert guided.halo == plain.halo <= g.halo
+    # the plain generator's weights, zero on the new channels: the plain generator's colours
+    state = plain.state_dict()
+    key = f"head_layers.{guided.guide_layer}.conv.weight"
+    state[key] = torch.cat([state[key], state[key].new_zeros(4, 4, 3, 3, 3)], dim=1)
+    guided.load_state_dict(state)
+    xg = _coarse((4 + 2 * g.halo,) * 3, seed=3)
+    cut = g.halo - guided.halo
+    x = xg[:, :, cut:-cut, cut:-cut, cut:-cut] if cut else xg
+    z, zt = torch.randn(1, 8, dtype=torch.float64), torch.randn(1, 8, dtype=torch.float64)
+    with torch.no_grad():
+        _, x4 = g.to_x4(xg, z)
+        guide = guided.align_guide(g, x4)
+        assert torch.equal(guided(x, z, zt, guide=guide)["half"], plain(x, z, zt)["half"])
+        # with weights on them, a change of the geometry's features at one x4 voxel changes
+        # the colours around that voxel's own fine voxels
+        guided.head_layers[guided.guide_layer].conv.weight[:, 5:].normal_()
+        c = [s // 2 for s in guide.shape[2:]]
+        bump = guide.clone()
+        bump[0, :, c[0], c[1], c[2]] += 1
+        diff = (guided(x, z, zt, guide=bump)["half"] - guided(x, z, zt, guide=guide)["half"])
+    changed = torch.nonzero(diff.abs().sum(dim=1)[0] > 0)
+    first = -guided.head_start(guided.guide_layer - 1) // 2  # x4 voxels before the output
+    for axis in range(3):
+        lo, hi = int(changed[:, axis].min()), int(changed[:, axis].max()) + 1
+        assert lo + hi == 2 * (c[axis] - first) + 1  # centred on the bumped voxel
+        assert 0 < lo and hi < diff.shape[2 + axis]
+    with pytest.raises(ValueError, match="reads a guide"):
+        guided(x, z, zt)
+    with pytest.raises(ValueError, match="does not cover"):  # the same reach as the geometry's
+        TextureGenerator(replace(TINY, geometry_features=4)).guide_crop(g)
+    with pytest.raises(ValueError, match="reads 4 geometry features"):
+        guided.align_guide(GeometryGenerator(replace(TINY, head_channels=((6, 5), (5, 3),
+                                                                          (4, 4)))), x4)
+    assert plain.align_guide(g, x4) is None

@@ -589,9 +589,11 @@ def test_checkpoint_files_are_checked(tmp_path):
 def test_presets_round_trip_through_a_dict():
     for preset in PRESETS.values():
         assert TrainPreset.from_dict(preset.to_dict()) == preset
-    # a preset saved before the height input existed reads as one without it
+    # a preset saved before the height input and the geometry features existed reads as one
+    # without them
     old = PRESETS["cpu-multi-recon-abx8-ema"].to_dict()
-    del old["geometry"]["height_period"], old["texture"]["height_period"]
+    for net in ("geometry", "texture"):
+        del old[net]["height_period"], old[net]["geometry_features"]
     assert TrainPreset.from_dict(old) == PRESETS["cpu-multi-recon-abx8-ema"]
 
 
@@ -631,23 +633,34 @@ def test_init_fine_tunes_a_run_under_a_preset_with_the_same_weight_shapes(data, 
                        data / "styles", steps=8, resume=True, init=src))
 
 
+def _init_at_rate_zero(data: Path, tmp_path: Path, old: TrainPreset, new: TrainPreset,
+                       phase: str, steps: int) -> tuple[Path, dict, object]:
+    """A run of ``old`` (both phases) in ``src``, then a run of ``new`` from it (``--init``) to
+    ``steps`` at learning rate 0 with no average, training ``phase`` (``new``'s other phase is
+    past ``steps``). Returns ``src``, its trained weights of ``phase`` and the new run's model."""
+    from shaddr_core.train.trainer import TrainJob, train
+
+    cat = get_category("building")
+    src = tmp_path / "src"
+    train(TrainJob(cat, old, "all", src, data / "content", data / "styles"))
+    still = tmp_path / "still"
+    train(TrainJob(cat, replace(new, lr=0.0, ema=0.0), "all" if phase == "texture" else phase,
+                   still, data / "content", data / "styles", steps=steps, init=src))
+    trained = load_checkpoint(src / "checkpoint.pt")["phases"][phase]["training"]["trained"]
+    return src, trained, load_model(still / "model.pt")
+
+
 def test_init_adds_a_height_input_that_starts_from_the_same_outputs(data, tmp_path, one_thread):
     from shaddr_core.train.trainer import TrainJob, train
 
     cat = get_category("building")
     old = replace(PRESETS["smoke"], name="smoke-ema", ema=0.9, geometry_steps=4, texture_steps=2)
-    src = tmp_path / "src"
-    train(TrainJob(cat, old, "all", src, data / "content", data / "styles"))
     tall = replace(old, name="smoke-height", geometry=replace(old.geometry, height_period=3))
-
     # one iteration at learning rate 0, no average: the trained weights with a zero input
-    still = tmp_path / "still"
-    train(TrainJob(cat, replace(tall, lr=0.0, ema=0.0), "geometry", still, data / "content",
-                   data / "styles", steps=5, init=src))
-    trained = load_checkpoint(src / "checkpoint.pt")["phases"]["geometry"]["training"]["trained"]
+    src, trained, still = _init_at_rate_zero(data, tmp_path, old, tall, "geometry", 5)
     before = GeometryGenerator(old.geometry)
     before.load_state_dict(trained["geometry_generator"])
-    after = load_model(still / "model.pt").geometry
+    after = still.geometry
     first = after.state_dict()["backbone_layers.0.conv.weight"]
     assert first.shape[1] == 4 and not first[:, 1:].any()
     crops, _ = _whole_style_crops(data, after.halo)
@@ -676,6 +689,52 @@ def test_init_adds_a_height_input_that_starts_from_the_same_outputs(data, tmp_pa
     train(TrainJob(cat, tall, "texture", new, data / "content", data / "styles", steps=3,
                    resume=True))
     assert load_checkpoint(new / "checkpoint.pt")["phases"]["texture"]["step"] == 3
+
+
+def test_init_lets_the_texture_generator_read_the_geometry_from_the_same_colours(
+        data, tmp_path, one_thread):
+    from shaddr_core.train.trainer import TrainJob, train
+
+    cat = get_category("building")
+    # the geometry phase past the runs' steps: --phase all goes on with the texture alone
+    old = replace(PRESETS["smoke"], name="smoke-ema", ema=0.9, geometry_steps=8, texture_steps=2)
+    # the reconstruction on the exemplars' own geometry: colours with a gradient, even where
+    # 8 iterations of geometry show no surface yet
+    guided = replace(old, name="smoke-guided", texture=replace(old.texture, geometry_features=8),
+                     texture_recon_geometry="truth")
+    # one iteration at learning rate 0, no average: the trained weights, zero on the features
+    src, phase, model = _init_at_rate_zero(data, tmp_path, old, guided, "texture", 3)
+    before = TextureGenerator(old.texture)
+    before.load_state_dict(phase["texture_generator"])
+    after = model.texture
+    key = f"head_layers.{after.guide_layer}.conv.weight"
+    assert after.state_dict()[key].shape[1] == 16 and not after.state_dict()[key][:, 8:].any()
+    geometry, gcodes = model.geometry, model.geometry_codes
+    crops, _ = _whole_style_crops(data, geometry.halo)
+    tcodes = phase["texture_codes"]["table"]
+    cut = geometry.halo - after.halo
+
+    def colors(net, c, guide):
+        x = c.coarse[:, :, cut:-cut, cut:-cut, cut:-cut] if cut else c.coarse
+        return net(x, gcodes[c.style], tcodes[c.style], guide=guide)["half"]
+
+    with torch.no_grad():
+        guides = [after.align_guide(geometry, geometry.to_x4(c.coarse, gcodes[c.style])[1])
+                  for c in crops]
+        for c, guide in zip(crops, guides, strict=True):
+            torch.testing.assert_close(colors(after, c, guide), colors(before, c, None))
+
+    # training goes on from there and puts weight on the features
+    new = tmp_path / "new"
+    train(TrainJob(cat, guided, "all", new, data / "content", data / "styles", steps=6,
+                   init=src))
+    trained = load_model(new / "model.pt").texture
+    assert trained.cfg.geometry_features == 8
+    assert trained.state_dict()[key][:, 8:].abs().sum() > 0
+    with torch.no_grad():
+        c, guide = crops[0], guides[0]
+        assert (colors(trained, c, guide) - colors(trained, c, torch.zeros_like(guide))
+                ).abs().max() > 0
 
 
 def test_init_widens_a_runs_generator_from_about_the_same_outputs(data, tmp_path, one_thread,

@@ -56,6 +56,11 @@ class GeneratorConfig:
     coarse row's level above the shape's ground (its lowest occupied row), as
     ``height_features``: buildings repeat their floors every P rows and dress the ground
     floor apart, which occupancy alone cannot tell a wall cell."""
+    geometry_features: int = 0
+    """0: the paper's generator. C > 0 (a texture generator): the first conv after the x4
+    stage's transposed conv also reads C channels of the geometry generator's activation at
+    the end of its own x4 stage (``guide``), so colours can follow the generated detail (a
+    window's recess, a pier) that the coarse input does not show."""
 
     def __post_init__(self) -> None:
         if len(self.backbone_channels) != len(self.dilations) or not self.dilations:
@@ -71,6 +76,7 @@ class GeneratorConfig:
             head_channels=tuple(tuple(s) for s in d["head_channels"]),
             out_width=d["out_width"],
             height_period=d.get("height_period", 0),
+            geometry_features=d.get("geometry_features", 0),
         )
 
 
@@ -134,9 +140,14 @@ class ValidGenerator(nn.Module):
             c = ch
         self.head_layers = nn.ModuleList()
         head_scales = []
+        self.guide_layer: int | None = None
+        """The head layer that also reads the guide (``geometry_features``), if any."""
         for stage, chans in enumerate(cfg.head_channels):
             self.head_layers.append(BiasedConv(c, chans[0], up=True))
             c = chans[0]
+            if stage == 1 and cfg.geometry_features:
+                self.guide_layer = len(self.head_layers)
+                c += cfg.geometry_features
             for ch in chans[1:]:
                 self.head_layers.append(BiasedConv(c, ch))
                 c = ch
@@ -205,7 +216,9 @@ class ValidGenerator(nn.Module):
         """Coarse voxels of input context needed on each side of the output region."""
         self.tap_layer = {t: i - len(self.backbone_layers) for i, p in enumerate(chain)
                           for t in p.taps}
-        """Output name -> the index of the head layer whose activation it reads."""
+        self.tap_layer["x4"] = last_of_stage2 - 1 - len(self.backbone_layers)
+        """Output name -> the index of the head layer whose activation it reads; "x4": the
+        last layer of the x4 stage, whether or not an output reads it."""
         n_back = len(self.backbone_layers)
         self.backbone_halo = chain[n_back - 1].offset // 8
         """Coarse voxels the backbone eats per side (backbone features start there)."""
@@ -216,6 +229,12 @@ class ValidGenerator(nn.Module):
             p.offset -= 8 * self.backbone_halo
         self.plan = chain
         self.tap_scale = tap_scale
+
+    def head_start(self, i: int) -> int:
+        """Where head layer ``i``'s output starts, in fine units from the first output voxel
+        (negative: its halo), whatever the input: what aligns two networks' activations."""
+        return self.plan[len(self.backbone_layers) + i].offset + 8 * (self.backbone_halo
+                                                                      - self.halo)
 
     # ----- forward ---------------------------------------------------------------------------
 
@@ -244,21 +263,26 @@ class ValidGenerator(nn.Module):
         return x
 
     def head(self, feat: torch.Tensor, code: torch.Tensor,
-             outputs: tuple[str, ...] | None = None) -> dict[str, torch.Tensor]:
+             outputs: tuple[str, ...] | None = None, guide: torch.Tensor | None = None
+             ) -> dict[str, torch.Tensor]:
         """feat : (B, C, m0 + 2e, ...) backbone features, e = ``head_halo``; code : (B, 8) or a
         (B, 8, *feat.shape[2:]) field aligned with ``feat``; outputs : the ones to compute
-        (default all).
+        (default all); guide : what a generator with ``geometry_features`` reads (``head_part``).
 
         Returns {"fine": (B, out_channels, 8 m0, ...), "half": (B, out_channels, 4 m0, ...)}
         after the soft clamp, before any mask.
         """
-        return self.head_part(feat, code, outputs)[0]
+        return self.head_part(feat, code, outputs, guide=guide)[0]
 
     def head_part(self, x: torch.Tensor, code: torch.Tensor,
                   outputs: tuple[str, ...] | None = None, after: str | None = None,
-                  until: str | None = None) -> tuple[dict[str, torch.Tensor], torch.Tensor]:
+                  until: str | None = None, guide: torch.Tensor | None = None
+                  ) -> tuple[dict[str, torch.Tensor], torch.Tensor]:
         """The head layers after the one that ``after`` taps (None: from the first) up to the
         one that ``until`` taps (None: to the last), from ``x``, the activation before them.
+
+        guide : (B, ``geometry_features``, ...) concatenated to the input of ``guide_layer``,
+        whose spatial shape it must have (``TextureGenerator.align_guide``).
 
         Returns the outputs among ``outputs`` tapped on the way (as ``head``) and the last
         activation, which a second part (``after=until``) goes on from: so the "half" output
@@ -270,6 +294,13 @@ class ValidGenerator(nn.Module):
         plans = self.plan[len(self.backbone_layers):]
         for i in range(start, stop):
             p = plans[i]
+            if i == self.guide_layer:
+                if guide is None or guide.shape[2:] != x.shape[2:]:
+                    got = None if guide is None else tuple(guide.shape)
+                    raise ValueError(f"this generator reads a guide of shape (B, "
+                                     f"{self.cfg.geometry_features}, {tuple(x.shape[2:])}), "
+                                     f"got {got}")
+                x = torch.cat([x, guide.to(x.dtype)], dim=1)
             x = F.leaky_relu(self.head_layers[i](x, code, p.scale, p.offset), LEAK, inplace=True)
             x = crop3d(x, p.crop)
             for t in p.taps:

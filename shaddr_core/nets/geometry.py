@@ -50,23 +50,25 @@ class GeometryGenerator(ValidGenerator):
         out = self.head(self.backbone(coarse, code, level), self.head_code(code), outputs)
         return self._masked(coarse, out)
 
-    def half(self, coarse: torch.Tensor, code: torch.Tensor, level: int | None = None
-             ) -> tuple[torch.Tensor, torch.Tensor]:
-        """The masked "half" output alone, and the activation that ``fine_after_half`` goes on
-        from: a K/2 result to show while the K one is computed, at about half a pass's cost
-        (the x8 layers are the other half). Arguments as ``forward``'s."""
-        self._check_half()
+    def to_x4(self, coarse: torch.Tensor, code: torch.Tensor, outputs: tuple[str, ...] = (),
+              level: int | None = None) -> tuple[dict[str, torch.Tensor], torch.Tensor]:
+        """The pass up to the end of the x4 stage: the masked outputs among ``outputs`` on the
+        way (only "half" is there) and the activation there, which ``from_x4`` goes on from and
+        a texture generator with ``geometry_features`` reads. So the K/2 result can be shown
+        while the K one is computed, at about half a pass's cost (the x8 layers are the other
+        half). Other arguments as ``forward``'s."""
+        if "half" in outputs:
+            self._check_half()
         self.check_input(coarse)
         out, x = self.head_part(self.backbone(coarse, code, level), self.head_code(code),
-                                ("half",), until="half")
-        return self._masked(coarse, out)["half"], x
+                                outputs, until="x4")
+        return self._masked(coarse, out), x
 
-    def fine_after_half(self, coarse: torch.Tensor, code: torch.Tensor, x: torch.Tensor
-                        ) -> torch.Tensor:
-        """The masked "fine" output from ``half``'s activation ``x`` (the same ``coarse`` and
+    def from_x4(self, coarse: torch.Tensor, code: torch.Tensor, x: torch.Tensor
+                ) -> torch.Tensor:
+        """The masked "fine" output from ``to_x4``'s activation ``x`` (the same ``coarse`` and
         ``code``): the same numbers as ``forward``'s."""
-        self._check_half()
-        out, _ = self.head_part(x, self.head_code(code), ("fine",), after="half")
+        out, _ = self.head_part(x, self.head_code(code), ("fine",), after="x4")
         return self._masked(coarse, out)["fine"]
 
     def _check_half(self) -> None:

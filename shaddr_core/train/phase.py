@@ -27,12 +27,13 @@ class GeneratorWithCodes(nn.Module):
         self.codes = codes
 
     def forward(self, coarse: torch.Tensor, style: torch.Tensor, *extra: torch.Tensor,
-                level: int | None = None):
+                level: int | None = None, guide: torch.Tensor | None = None):
         """Geometry: ``(coarse, style)``; texture: ``(coarse, style, geometry_code)``;
-        ``level``: the input's first row above the shape's ground, for a height input."""
+        ``level``: the input's first row above the shape's ground, for a height input;
+        ``guide``: the geometry's x4 activation, for a texture generator that reads it."""
         code = self.codes(style)
         if extra:
-            return self.generator(coarse, extra[0], code, level=level)
+            return self.generator(coarse, extra[0], code, level=level, guide=guide)
         return self.generator(coarse, code, level=level)
 
 

@@ -95,30 +95,47 @@ class TexturePhase(Phase):
             net.eval().requires_grad_(False)
         self.geometry = self.prepare(self.geometry)
         self.geometry_codes.to(self.device)
-        self.build(TextureGenerator(preset.texture), n_styles,
+        texture = TextureGenerator(preset.texture)
+        if texture.guide_layer is not None:
+            texture.guide_crop(self.geometry)  # ValueError if it cannot read this geometry
+        self.build(texture, n_styles,
                    self.prepare(ViewDiscriminators(preset, n_styles, self.views), dims=2))
 
     @property
     def halo(self) -> int:
         return max(self.geometry.halo, self.generator.halo)
 
+    def _geometry(self, coarse: torch.Tensor, level: int, style: torch.Tensor, fine: bool
+                  ) -> tuple[torch.Tensor | None, torch.Tensor | None]:
+        """The frozen geometry of a padded crop whose first row is ``level`` rows above the
+        ground: its fine occupancy (B, 1, ...) if ``fine``, and the x4 activation that a
+        texture generator with ``geometry_features`` reads (None for one without)."""
+        guided = self.generator.guide_layer is not None
+        if not fine and not guided:
+            return None, None
+        cut = self.halo - self.geometry.halo
+        x, code = _inner(coarse, cut), self.geometry_codes(style)
+        with self.autocast(), torch.no_grad():
+            _, x4 = self.geometry.to_x4(x, code, level=level + cut)
+            occ = self.geometry.from_x4(x, code, x4).float() if fine else None
+        return occ, x4 if guided else None
+
     def _generate(self, model: nn.Module, coarse: torch.Tensor, level: int,
                   style: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         """Frozen geometry (B, 1, ...) and generated colours (B, 3, ...) of a padded crop whose
         first row is ``level`` rows above the ground."""
-        cut = self.halo - self.geometry.halo
-        with self.autocast(), torch.no_grad():
-            geo = self.geometry(_inner(coarse, cut), self.geometry_codes(style),
-                                level=level + cut)
-        return geo["fine"].float(), self._colors(model, coarse, level, style)
+        geo, x4 = self._geometry(coarse, level, style, fine=True)
+        return geo, self._colors(model, coarse, level, style, x4)
 
     def _colors(self, model: nn.Module, coarse: torch.Tensor, level: int,
-                style: torch.Tensor) -> torch.Tensor:
-        """Generated colours (B, 3, ...) at the fine resolution (``_generate``)."""
+                style: torch.Tensor, x4: torch.Tensor | None) -> torch.Tensor:
+        """Generated colours (B, 3, ...) at the fine resolution (``_generate``); ``x4``: the
+        geometry's x4 activation (``_geometry``)."""
         own = self.halo - self.generator.halo
+        guide = None if x4 is None else self.generator.align_guide(self.geometry, x4)
         with self.autocast():
             rgb = model(_inner(coarse, own), style, self.geometry_codes(style),
-                        level=level + own)
+                        level=level + own, guide=guide)
         rgb = rgb[self.generator.output_name].float()
         if self.generator.output_name == "half":  # colours at K/2: each covers 2^3 voxels
             rgb = upsample2(rgb)
@@ -166,7 +183,8 @@ class TexturePhase(Phase):
         """One reconstruction step; returns its reconstruction and palette terms."""
         if self.preset.texture_recon_geometry == "truth":
             geo = crop.target_fine
-            rgb = self._colors(self.model_ddp, crop.coarse, crop.level, crop.style)
+            _, x4 = self._geometry(crop.coarse, crop.level, crop.style, fine=False)
+            rgb = self._colors(self.model_ddp, crop.coarse, crop.level, crop.style, x4)
         else:
             geo, rgb = self._generate(self.model_ddp, crop.coarse, crop.level, crop.style)
         loss = crop.coarse.new_zeros(())

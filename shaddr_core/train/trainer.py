@@ -299,10 +299,12 @@ def _init_checkpoint(job: TrainJob, style_names: list[str], main: bool) -> dict:
     for phase, state in ckpt["phases"].items():
         want = {k: v.shape for k, v in builders[phase]().state_dict().items()}
         have = {k: v.shape for k, v in state["models"][f"{phase}_generator"].items()}
-        if _gains_input_channels(want, have):
-            _add_input_channels(state, phase, list(want), want[FIRST_CONV][1])
-            log.info("%s phase: a height input added to the generator's first conv (zero "
-                     "weights: the same outputs to start with)", phase)
+        grown = _grown_input(want, have)
+        if grown is not None:
+            _add_input_channels(state, phase, list(want), grown, want[grown][1])
+            log.info("%s phase: %s gains %d input channels (a height input or the geometry's "
+                     "features; zero weights: the same outputs to start with)", phase, grown,
+                     want[grown][1] - have[grown][1])
             have = want
         problem = None
         changed = getattr(old, phase) != getattr(preset, phase)
@@ -333,23 +335,24 @@ def _init_checkpoint(job: TrainJob, style_names: list[str], main: bool) -> dict:
     return ckpt
 
 
-FIRST_CONV = "backbone_layers.0.conv.weight"
-"""The generator weight that a new input channel (``height_period``) widens."""
+def _grown_input(want: dict, have: dict) -> str | None:
+    """The one convolution weight whose input channels grow when generator weight shapes
+    ``have`` become ``want`` (a run gaining a height input, ``height_period``, or the
+    geometry's features, ``geometry_features``), else None."""
+    if want.keys() != have.keys():
+        return None
+    diff = [k for k in want if want[k] != have[k]]
+    if len(diff) != 1:
+        return None
+    w, h = want[diff[0]], have[diff[0]]
+    grows = len(w) == 5 and w[1] > h[1] and (w[0], *w[2:]) == (h[0], *h[2:])
+    return diff[0] if grows else None
 
 
-def _gains_input_channels(want: dict, have: dict) -> bool:
-    """Whether generator weight shapes ``have`` become ``want`` by adding input channels to
-    the first conv alone (a run gaining a height input)."""
-    if want.keys() != have.keys() or FIRST_CONV not in want:
-        return False
-    same = all(want[k] == have[k] for k in want if k != FIRST_CONV)
-    w, h = want[FIRST_CONV], have[FIRST_CONV]
-    return same and w[1] > h[1] and (w[0], *w[2:]) == (h[0], *h[2:])
-
-
-def _add_input_channels(state: dict, phase: str, keys: list[str], channels: int) -> None:
-    """Zero-pad the first conv of a phase's generator to ``channels`` inputs, in its weights
-    (averaged and trained) and in the generator optimizer's moments; ``keys`` are the
+def _add_input_channels(state: dict, phase: str, keys: list[str], key: str,
+                        channels: int) -> None:
+    """Zero-pad the conv weight ``key`` of a phase's generator to ``channels`` inputs, in its
+    weights (averaged and trained) and in the generator optimizer's moments; ``keys`` are the
     generator's weight names in parameter order (the optimizer's first parameters)."""
     def pad(w: torch.Tensor) -> torch.Tensor:
         extra = w.new_zeros(w.shape[0], channels - w.shape[1], *w.shape[2:])
@@ -357,9 +360,9 @@ def _add_input_channels(state: dict, phase: str, keys: list[str], channels: int)
 
     training = state["training"]
     for g in _generator_states(state, phase):
-        g[FIRST_CONV] = pad(g[FIRST_CONV])
+        g[key] = pad(g[key])
     if training.get("opt_g") is not None:
-        moments = training["opt_g"]["state"].get(keys.index(FIRST_CONV), {})
+        moments = training["opt_g"]["state"].get(keys.index(key), {})
         for name in ("exp_avg", "exp_avg_sq"):
             if name in moments:
                 moments[name] = pad(moments[name])
