@@ -81,7 +81,7 @@ def _add_train(sub) -> None:
 
         ckpt = train_command(args.category, args.phase, args.preset, args.steps, args.out,
                              args.resume, args.device, args.data, args.styles, args.precision,
-                             args.init, args.set)
+                             args.init, args.set, args.fresh)
         print(f"checkpoint: {ckpt}")
 
     p = sub.add_parser("train", help="train the geometry, then the texture generator")
@@ -105,6 +105,10 @@ def _add_train(sub) -> None:
                         "only, new discriminators and optimizers), e.g. "
                         "checkpoints/building/ablation; "
                         "a folder's model.pt adds the phases its checkpoint.pt lacks")
+    p.add_argument("--fresh", action="append", default=[], choices=("geometry", "texture"),
+                   help="with --init: start this phase anew instead of taking it from RUN, "
+                        "e.g. --fresh texture for a new texture generator on its geometry "
+                        "(repeatable)")
     p.add_argument("--set", action="append", default=[], metavar="FIELD=VALUE",
                    help="replace one field of the preset, a Python literal, e.g. "
                         "geometry_beta=40 or geometry.dilations=(2,2) (repeatable; stored in "

@@ -17,7 +17,7 @@ import torch
 
 from shaddr_core.categories import get_category
 from shaddr_core.cli import main as cli_main
-from shaddr_core.errors import CheckpointError, GridError, VoxelFileError
+from shaddr_core.errors import CheckpointError, GridError, ShaddrError, VoxelFileError
 from shaddr_core.formats.npz import save_coarse_npz, save_style
 from shaddr_core.losses import reconstruction_loss
 from shaddr_core.nets import GeometryGenerator, TextureGenerator
@@ -599,7 +599,6 @@ def test_presets_round_trip_through_a_dict():
 
 def test_init_fine_tunes_a_run_under_a_preset_with_the_same_weight_shapes(data, tmp_path,
                                                                           one_thread):
-    from shaddr_core.errors import ShaddrError
     from shaddr_core.train.trainer import TrainJob, train
 
     old = replace(PRESETS["smoke"], geometry_steps=4, texture_steps=2)
@@ -846,6 +845,27 @@ def test_init_from_a_model_file_brings_its_generators_with_new_discriminators(
     assert started["phases"]["geometry"]["training"]["discriminators"] is not None
     assert _all_tensors_equal(started["phases"]["texture"]["models"],
                               trained["phases"]["texture"]["models"])
+
+    # --fresh texture: the trained geometry with a new texture generator (its first steps)
+    caplog.clear()
+    with caplog.at_level("INFO", logger="shaddr_core.train.trainer"):
+        train(TrainJob(get_category("building"), preset, "all", tmp_path / "fresh",
+                       data / "content", data / "styles", steps=4, init=shipped,
+                       fresh=("texture",)))
+    assert f"texture phase: starts anew (--fresh), not from {shipped}" in caplog.text
+    renewed = load_checkpoint(tmp_path / "fresh" / "checkpoint.pt")["phases"]
+    assert renewed["texture"]["step"] == 4
+    assert renewed["texture"]["training"]["discriminators"] is not None
+    assert not _all_tensors_equal(renewed["texture"]["models"],
+                                  trained["phases"]["texture"]["models"])
+    assert _all_tensors_equal(renewed["geometry"], trained["phases"]["geometry"])
+    with pytest.raises(ShaddrError, match="--fresh geometry texture leaves nothing of"):
+        train(TrainJob(get_category("building"), preset, "all", tmp_path / "none",
+                       data / "content", data / "styles", steps=4, init=shipped,
+                       fresh=("geometry", "texture")))
+    with pytest.raises(ShaddrError, match="pass --init"):
+        train(TrainJob(get_category("building"), preset, "all", tmp_path / "no-init",
+                       data / "content", data / "styles", steps=4, fresh=("texture",)))
 
     (tmp_path / "broken.pt").write_bytes((src / "model.pt").read_bytes()[:2000])
     with pytest.raises(CheckpointError, match="broken.pt.*truncated or corrupt"):

@@ -80,6 +80,9 @@ class TrainJob:
     init: Path | None = None
     """A new run that starts from this checkpoint (or run folder): its weights, optimizers and
     step counts under ``preset``, whose weight shapes must be the same (a fine-tune)."""
+    fresh: tuple[str, ...] = ()
+    """Phases that a run from ``init`` starts anew instead of taking them from it (for
+    example a new texture generator on a trained geometry)."""
 
 
 # ----- data -----------------------------------------------------------------------------------
@@ -237,6 +240,8 @@ class _Run:
 def _open_checkpoint(job: TrainJob, style_names: list[str], d: ddp.Dist) -> dict:
     path = job.out_dir / CHECKPOINT_NAME
     needs_existing = job.resume or job.phase == "texture"
+    if job.fresh and job.init is None:
+        raise ShaddrError("--fresh names phases of --init's run to start anew; pass --init")
     if job.init is not None and needs_existing:
         raise ShaddrError("--init starts a new run from another one's weights; it cannot "
                           "resume a run or start at the texture phase")
@@ -292,6 +297,12 @@ def _init_checkpoint(job: TrainJob, style_names: list[str], main: bool) -> dict:
                 log.info("%s phase: its generator from %s (new discriminators and optimizers)",
                          phase, model)
                 ckpt["phases"][phase] = state
+    for phase in job.fresh:
+        if ckpt["phases"].pop(phase, None) is not None:
+            log.info("%s phase: starts anew (--fresh), not from %s", phase, src)
+    if not ckpt["phases"]:
+        raise ShaddrError(f"--fresh {' '.join(job.fresh)} leaves nothing of {src} to start "
+                          "from; leave out --init")
     preset = job.preset
     old = TrainPreset.from_dict(ckpt["preset"])
     builders = {"geometry": lambda: GeometryGenerator(preset.geometry, preset.multiresolution),
@@ -511,7 +522,8 @@ def train_command(category: str, phase: str = "all", preset: str | None = None,
                   steps: int | None = None, out: Path | None = None, resume: bool = False,
                   device: str = "cpu", data: Path | None = None,
                   styles: Path | None = None, precision: str | None = None,
-                  init: Path | None = None, overrides: list[str] | None = None) -> Path:
+                  init: Path | None = None, overrides: list[str] | None = None,
+                  fresh: tuple[str, ...] = ()) -> Path:
     """``shaddr-core train`` with its defaults: the ``cpu`` preset on CPU, ``paper`` on CUDA;
     data from ``paths.default_data_dir``; output in ``<user folder>/runs/<category>``;
     ``precision`` "bf16" or "fp32" overrides the preset's; ``overrides`` are ``--set``
@@ -539,5 +551,6 @@ def train_command(category: str, phase: str = "all", preset: str | None = None,
         preset_given=preset is not None or bool(overrides),
         bf16=None if precision is None else precision == "bf16",
         init=Path(init) if init is not None else None,
+        fresh=tuple(fresh),
     )
     return train(job)
