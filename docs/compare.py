@@ -4,7 +4,8 @@ before a change (left of each pair) and after it (right). The README's two such 
     git show b27feca:checkpoints/building/model.pt > /tmp/recon.pt     # session 36
     git show b1cf9b1:checkpoints/building/model.pt > /tmp/palette.pt   # session 41
     xvfb-run -a -s "-screen 0 1280x1024x24" .venv/bin/python docs/compare.py \
-        /tmp/recon.pt /tmp/palette.pt docs/palette.png --labels "without the palette term,with it"
+        /tmp/recon.pt /tmp/palette.pt docs/palette.png \
+        --labels "without the palette term,with it (session 41)"
     xvfb-run -a -s "-screen 0 1280x1024x24" .venv/bin/python docs/compare.py \
         /tmp/palette.pt checkpoints/building/model.pt docs/guided.png \
         --labels "coarse input only,with the geometry features (bundled)" \
@@ -32,12 +33,15 @@ from shaddr_core.preview import contact_sheet, save_png  # noqa: E402
 SIZE = 512
 
 
-def main(before: str, after: str, out: str, labels: list[str], shapes: list[str]) -> None:
+def main(before: str, after: str, out: str, labels: list[str],
+         shapes: list[tuple[str, str]]) -> None:
+    """Render each (template, style name) by both models, side by side, and save the sheet."""
     models = [(label, Detailizer.from_checkpoint(path, "building"))
               for label, path in zip(labels, (before, after), strict=True)]
     images, titles = [], []
-    for item in shapes:
-        name, style_name = item.split(":")
+    for name, style_name in shapes:
+        if any(style_name not in detailizer.style_names for _, detailizer in models):
+            sys.exit(f"compare.py: style {style_name!r} is not in both models")
         style = models[0][1].style_names.index(style_name)
         coarse = load_coarse(REPO / "assets" / "templates" / "building" / f"{name}.npz",
                              "building").occupancy
@@ -57,4 +61,10 @@ if __name__ == "__main__":
     parser.add_argument("--shapes", help="template:style pairs, comma-separated",
                         default="cabin:cabin,castle:castle,townhouse:georgian,villa:tudor")
     args = parser.parse_args()
-    main(args.before, args.after, args.out, args.labels.split(","), args.shapes.split(","))
+    labels = args.labels.split(",")
+    shapes = [tuple(item.split(":")) for item in args.shapes.split(",")]
+    if len(labels) != 2:
+        parser.error(f"--labels needs two captions, not {len(labels)}")
+    if any(len(item) != 2 for item in shapes):
+        parser.error("--shapes takes template:style pairs, e.g. townhouse:georgian")
+    main(args.before, args.after, args.out, labels, shapes)

@@ -855,7 +855,12 @@ def test_init_from_a_model_file_brings_its_generators_with_new_discriminators(
     assert f"texture phase: starts anew (--fresh), not from {shipped}" in caplog.text
     renewed = load_checkpoint(tmp_path / "fresh" / "checkpoint.pt")["phases"]
     assert renewed["texture"]["step"] == 4
-    assert renewed["texture"]["training"]["discriminators"] is not None
+    # its optimizer took 4 iterations' updates, twice the 2 of the source run's texture phase
+    # (a generator carried along from step 2 would have a new optimizer with 2 as well)
+    def adam_steps(phase: dict) -> float:
+        return float(phase["training"]["opt_g"]["state"][0]["step"])
+
+    assert adam_steps(renewed["texture"]) == 2 * adam_steps(trained["phases"]["texture"])
     assert not _all_tensors_equal(renewed["texture"]["models"],
                                   trained["phases"]["texture"]["models"])
     assert _all_tensors_equal(renewed["geometry"], trained["phases"]["geometry"])
@@ -863,7 +868,7 @@ def test_init_from_a_model_file_brings_its_generators_with_new_discriminators(
         train(TrainJob(get_category("building"), preset, "all", tmp_path / "none",
                        data / "content", data / "styles", steps=4, init=shipped,
                        fresh=("geometry", "texture")))
-    with pytest.raises(ShaddrError, match="pass --init"):
+    with pytest.raises(ShaddrError, match="--fresh needs --init"):
         train(TrainJob(get_category("building"), preset, "all", tmp_path / "no-init",
                        data / "content", data / "styles", steps=4, fresh=("texture",)))
 

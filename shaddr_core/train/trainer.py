@@ -11,6 +11,7 @@ import json
 import logging
 import shutil
 import time
+from collections.abc import Sequence
 from dataclasses import dataclass, fields, replace
 from pathlib import Path
 
@@ -241,7 +242,7 @@ def _open_checkpoint(job: TrainJob, style_names: list[str], d: ddp.Dist) -> dict
     path = job.out_dir / CHECKPOINT_NAME
     needs_existing = job.resume or job.phase == "texture"
     if job.fresh and job.init is None:
-        raise ShaddrError("--fresh names phases of --init's run to start anew; pass --init")
+        raise ShaddrError("--fresh needs --init: it names phases of --init's run to start anew")
     if job.init is not None and needs_existing:
         raise ShaddrError("--init starts a new run from another one's weights; it cannot "
                           "resume a run or start at the texture phase")
@@ -281,7 +282,8 @@ def _init_checkpoint(job: TrainJob, style_names: list[str], main: bool) -> dict:
     ``job.init`` is a run folder, a checkpoint or a model file. A folder's ``model.pt``
     supplies the phases its ``checkpoint.pt`` lacks (or all of them, when it has none), as
     generators with new discriminators and optimizers: the shipped ``checkpoints/building``
-    keeps the geometry phase's full state and the texture generator only in its model file."""
+    keeps the geometry phase's full state and the texture generator only in its model file.
+    The phases in ``job.fresh`` are left out, so the run starts them anew."""
     src = Path(job.init)
     path = src / CHECKPOINT_NAME if src.is_dir() else src
     if src.is_dir() and not path.exists():
@@ -300,7 +302,9 @@ def _init_checkpoint(job: TrainJob, style_names: list[str], main: bool) -> dict:
     for phase in job.fresh:
         if ckpt["phases"].pop(phase, None) is not None:
             log.info("%s phase: starts anew (--fresh), not from %s", phase, src)
-    if not ckpt["phases"]:
+        else:
+            log.info("%s phase: %s has none, so it starts anew anyway", phase, src)
+    if job.fresh and not ckpt["phases"]:
         raise ShaddrError(f"--fresh {' '.join(job.fresh)} leaves nothing of {src} to start "
                           "from; leave out --init")
     preset = job.preset
@@ -523,11 +527,12 @@ def train_command(category: str, phase: str = "all", preset: str | None = None,
                   device: str = "cpu", data: Path | None = None,
                   styles: Path | None = None, precision: str | None = None,
                   init: Path | None = None, overrides: list[str] | None = None,
-                  fresh: tuple[str, ...] = ()) -> Path:
+                  fresh: Sequence[str] = ()) -> Path:
     """``shaddr-core train`` with its defaults: the ``cpu`` preset on CPU, ``paper`` on CUDA;
     data from ``paths.default_data_dir``; output in ``<user folder>/runs/<category>``;
     ``precision`` "bf16" or "fp32" overrides the preset's; ``overrides`` are ``--set``
-    assignments (``presets.override_preset``), which count as a preset given."""
+    assignments (``presets.override_preset``), which count as a preset given; ``fresh`` names
+    phases that a run from ``init`` starts anew."""
     from shaddr_core import paths
     from shaddr_core.categories import get_category
     from shaddr_core.train.presets import get_preset, override_preset
