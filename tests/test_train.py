@@ -735,6 +735,11 @@ def test_init_lets_the_texture_generator_read_the_geometry_from_the_same_colours
         assert (colors(trained, c, guide) - colors(trained, c, torch.zeros_like(guide))
                 ).abs().max() > 0
 
+    # opened under a preset without the input, it is refused, and the error names the --set
+    with pytest.raises(CheckpointError, match=r"pass --set texture\.geometry_features=8$"):
+        train(TrainJob(cat, old, "all", tmp_path / "dropped", data / "content",
+                       data / "styles", steps=7, init=new))
+
 
 def test_init_widens_a_runs_generator_from_about_the_same_outputs(data, tmp_path, one_thread,
                                                                   caplog):

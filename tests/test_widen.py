@@ -83,6 +83,7 @@ def test_noise_sets_the_copies_apart_and_keeps_the_outputs_close():
     (replace(WIDE, backbone_channels=(3, 13)), "narrower"),
     (replace(WIDE, dilations=(2, 1)), "dilations"),
     (replace(WIDE, height_period=3), "height"),
+    (replace(WIDE, geometry_features=4), "geometry features"),
     (replace(WIDE, head_channels=((12, 5, 5), (4, 6), (3, 2))), "stages and layers"),
 ])
 def test_widening_names_what_it_cannot_do(want, problem):
@@ -90,6 +91,12 @@ def test_widening_names_what_it_cannot_do(want, problem):
     assert problem in widening_problem(NARROW, want)
     with pytest.raises(ValueError, match=problem):
         widen_state(_trained(GeometryGenerator(NARROW)).state_dict(), NARROW, want)
+
+
+def test_widening_never_drops_an_input():
+    # a texture generator that reads the geometry's features, opened under a preset without
+    # them: widening would have cut those weights away
+    assert "geometry features" in widening_problem(replace(NARROW, geometry_features=4), WIDE)
 
 
 def test_weights_of_another_generator_are_refused():

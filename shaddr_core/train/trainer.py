@@ -336,8 +336,9 @@ def _init_checkpoint(job: TrainJob, style_names: list[str], main: bool) -> dict:
             have = {k: v.shape for k, v in state["models"][f"{phase}_generator"].items()}
         if want != have:
             why = f" (and cannot be widened into them: {problem})" if problem else ""
+            hint = _input_hint(getattr(old, phase), getattr(preset, phase), phase)
             raise CheckpointError(path, f"its {phase} generator's weights do not fit the "
-                                        f"{preset.name} preset's networks{why}")
+                                        f"{preset.name} preset's networks{why}{hint}")
     log.info("starting from %s (%s preset, %s) with the %s preset", path, old.name,
              ", ".join(f"{k} {v['step']}" for k, v in ckpt["phases"].items()), preset.name)
     _restart_changed_discriminators(ckpt, old, preset)
@@ -348,6 +349,15 @@ def _init_checkpoint(job: TrainJob, style_names: list[str], main: bool) -> dict:
         if main and csv.is_file():
             shutil.copyfile(csv, job.out_dir / csv.name)
     return ckpt
+
+
+def _input_hint(have: GeneratorConfig, want: GeneratorConfig, phase: str) -> str:
+    """The ``--set`` that gives a preset's generator ``want`` the extra inputs that ``have``'s
+    weights read, or "" when it lacks none."""
+    sets = [f"--set {phase}.{name}={getattr(have, name)}"
+            for name in ("height_period", "geometry_features")
+            if getattr(have, name) and getattr(have, name) != getattr(want, name)]
+    return f"; it reads an input the preset lacks: pass {' '.join(sets)}" if sets else ""
 
 
 def _grown_input(want: dict, have: dict) -> str | None:

@@ -30,10 +30,10 @@ def layer_channels(cfg: GeneratorConfig) -> list[tuple[str, int, bool]]:
 def widening_problem(have: GeneratorConfig, want: GeneratorConfig) -> str | None:
     """Why ``have``'s weights cannot be widened into ``want``, or None when they can (the same
     layers, dilations, input and output convs, and no layer narrower)."""
-    if (have.dilations, have.out_width, have.height_period) != \
-            (want.dilations, want.out_width, want.height_period):
-        return ("dilations, output width and height input must stay the same (a height input "
-                "is added by a second --init)")
+    if (have.dilations, have.out_width, have.height_period, have.geometry_features) != \
+            (want.dilations, want.out_width, want.height_period, want.geometry_features):
+        return ("dilations, output width, height input and geometry features must stay the "
+                "same (an input is added by a second --init, and never dropped)")
     if [len(s) for s in have.head_channels] != [len(s) for s in want.head_channels]:
         return "the head must keep its stages and layers"
     pairs = zip(layer_channels(have), layer_channels(want), strict=True)
