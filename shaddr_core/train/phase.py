@@ -148,7 +148,8 @@ class Phase:
             self.dis.load_state_dict(training["discriminators"])
             self.opt_d.load_state_dict(training["opt_d"])
         else:
-            log.warning("%s phase: new discriminators (the preset's changed)", self.name)
+            log.warning("%s phase: new discriminators (started from a model file or a changed "
+                        "preset)", self.name)
         for opt in (self.opt_g, self.opt_d):  # a changed preset's optimizer settings apply
             for group in opt.param_groups:
                 group["lr"], group["betas"] = self.preset.lr, self.preset.betas

@@ -353,11 +353,13 @@ def _init_checkpoint(job: TrainJob, style_names: list[str], main: bool) -> dict:
 
 def _input_hint(have: GeneratorConfig, want: GeneratorConfig, phase: str) -> str:
     """The ``--set`` that gives a preset's generator ``want`` the extra inputs that ``have``'s
-    weights read, or "" when it lacks none."""
+    weights read, at their width, or "" when it has them all."""
     sets = [f"--set {phase}.{name}={getattr(have, name)}"
             for name in ("height_period", "geometry_features")
             if getattr(have, name) and getattr(have, name) != getattr(want, name)]
-    return f"; it reads an input the preset lacks: pass {' '.join(sets)}" if sets else ""
+    if not sets:
+        return ""
+    return f"; it reads an input that the preset lacks or sizes otherwise: pass {' '.join(sets)}"
 
 
 def _grown_input(want: dict, have: dict) -> str | None:
