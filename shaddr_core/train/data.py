@@ -39,6 +39,9 @@ UPSAMPLE = 8
 MASK_MARGIN = {"fine": 1, "half": 2}
 """Coarse voxels the rf18 discriminator masks drop per side at K and K/2 (see masks.py)."""
 
+WHOLE_CACHE_BYTES = 8 << 30
+"""The most a sampler keeps of whole-shape style crops on its device (``CropSampler``)."""
+
 
 @dataclass
 class StyleData:
@@ -184,7 +187,8 @@ class Crop:
     coarse_box : (n0, n1, n2) bool numpy, the crop itself (for image masks)
     mask_fine, mask_half : (1, 1, o0, ...) float, discriminator masks at K and K/2
     style : (1,) long; for a style crop also target_fine (1, 1, 8n0, ...), target_half
-        (1, 1, 4n0, ...) and colors (1, 3, 8n0, ...) float in [0, 1]; None for content
+        (1, 1, 4n0, ...) and colors (1, 3, 8n0, ...) float in [0, 1] (None from a sampler
+        without ``colors``); None for content
     exemplar : which of its style's exemplars a style crop comes from (0 = the bundled one,
         then the extras in order)
     """
@@ -230,6 +234,12 @@ class CropSampler:
         learns detail from local form rather than recognising an exemplar by its whole form
     alternatives : per style, more exemplars of it (``extra_exemplars``); a style crop then
         comes from any of the style's shapes, uniformly, unless ``style(extras=False)``
+    colors : whether style crops carry their colours (only the texture phase reads them)
+
+    Whole-shape style crops without augmentation are the same at every step, so the sampler
+    builds each once and keeps it on its device (up to ``WHOLE_CACHE_BYTES``): rebuilt, one
+    took 40-430 ms of the CPU and a few hundred MB of copies to the device, five times per
+    iteration under the ``paper`` preset. The random streams are drawn as without the cache.
     """
 
     def __init__(
@@ -245,6 +255,7 @@ class CropSampler:
         symmetric: bool = False,
         augment: bool = False,
         alternatives: list[list[StyleData]] | None = None,
+        colors: bool = True,
     ) -> None:
         if not styles or not contents:
             raise GridError("training needs at least one style shape and one content shape")
@@ -261,6 +272,11 @@ class CropSampler:
         self.device = device
         self.symmetric = symmetric
         self.augment = augment
+        self.colors = colors
+        self._whole: dict[tuple[int, int], Crop] | None = (
+            {} if crop is None and not augment else None)
+        self._whole_bytes = 0
+        self._whole_full = False
         alternatives = alternatives or [[] for _ in styles]
         if len(alternatives) != len(styles):
             raise GridError(f"alternatives: expected one list per style ({len(styles)}), "
@@ -346,19 +362,39 @@ class CropSampler:
         alone unless ``extras``."""
         shapes = self._shapes[index] if extras else self._shapes[index][:1]
         exemplar = int(self.rng.integers(len(shapes))) if len(shapes) > 1 else 0
+        if self._whole is not None and (index, exemplar) in self._whole:
+            return self._whole[index, exemplar]
         s, surface = shapes[exemplar]
         lo, hi = self._box(s.coarse, surface)
         arrays = [*self._coarse(s.coarse, lo, hi),
                   crop_box(s.target_fine, UPSAMPLE * lo, UPSAMPLE * hi)[0],
-                  crop_box(s.target_half, 4 * lo, 4 * hi)[0],
-                  crop_box(s.colors, UPSAMPLE * lo, UPSAMPLE * hi)[0]]
+                  crop_box(s.target_half, 4 * lo, 4 * hi)[0]]
+        if self.colors:
+            arrays.append(crop_box(s.colors, UPSAMPLE * lo, UPSAMPLE * hi)[0])
         if self.augment:
             arrays = orient(arrays, *self._orientation())
-        box, padded, fine, half, colors = arrays
+        box, padded, fine, half = arrays[:4]
         crop = self._crop(box, padded, int(lo[1]) - ground_row(s.coarse))  # turns keep y
         crop.style = torch.tensor([index], device=self.device)
         crop.target_fine = self._tensor(fine)[None, None]
         crop.target_half = self._tensor(half)[None, None]
-        crop.colors = self._tensor(colors / 255.0).permute(3, 0, 1, 2)[None]
+        if self.colors:
+            crop.colors = self._tensor(arrays[4] / 255.0).permute(3, 0, 1, 2)[None]
         crop.exemplar = exemplar
+        if self._whole is not None:
+            self._keep(index, exemplar, crop)
         return crop
+
+    def _keep(self, index: int, exemplar: int, crop: Crop) -> None:
+        """Keep a whole-shape style crop for the next steps, while the budget allows."""
+        tensors = (crop.coarse, crop.mask_fine, crop.mask_half, crop.target_fine,
+                   crop.target_half, crop.colors)
+        size = sum(t.numel() * t.element_size() for t in tensors if t is not None)
+        if self._whole_bytes + size > WHOLE_CACHE_BYTES:
+            if not self._whole_full:
+                log.info("whole-shape style crops: %d kept (%.1f GB); the others are rebuilt "
+                         "at each step", len(self._whole), self._whole_bytes / 1e9)
+                self._whole_full = True
+            return
+        self._whole[index, exemplar] = crop
+        self._whole_bytes += size

@@ -162,7 +162,7 @@ class _Run:
             styles, mine, phase.halo, self.preset.crop, self.preset.crop_margin,
             mask_dilation=1 if job.category.coarse == 32 else 0, rng=rng, device=d.device,
             symmetric=job.category.symmetric, augment=self.preset.augment,
-            alternatives=alternatives)
+            alternatives=alternatives, colors=phase.name == "texture")
         self.log = None
         if d.main:
             self.log = LossLog(job.out_dir / f"losses_{phase.name}.csv", phase.loss_names,
