@@ -347,6 +347,44 @@ def test_style_crops_come_from_any_of_a_styles_exemplars():
         sampler([[]])
 
 
+def _whole_sampler(**kw) -> CropSampler:
+    styles = [prepare_style(_style(p)) for p in range(2)]
+    box = np.zeros((8, 8, 8), bool)
+    box[2:6, 0:5, 3:7] = True
+    return CropSampler(styles, [box], halo=4, crop=None, margin=2, mask_dilation=1,
+                       rng=np.random.default_rng(5), device=torch.device("cpu"),
+                       alternatives=[[styles[1]], []], **kw)
+
+
+def test_whole_shape_style_crops_are_built_once_with_the_same_draws(monkeypatch):
+    from shaddr_core.train import data
+
+    kept = _whole_sampler()
+    crops = [(i, kept.style(i)) for i in (0, 1, 0, 0, 1, 0, 0, 0)]
+    assert len({id(c) for _, c in crops}) == 3  # style 0 from either exemplar, style 1
+    monkeypatch.setattr(data, "WHOLE_CACHE_BYTES", 0)
+    rebuilt = _whole_sampler()
+    for i, c in crops:
+        fresh = rebuilt.style(i)
+        assert fresh is not rebuilt.style(i, extras=False)  # nothing kept
+        assert fresh.exemplar == c.exemplar
+        for name in ("coarse", "mask_fine", "mask_half", "target_fine", "target_half",
+                     "colors", "style"):
+            assert torch.equal(getattr(fresh, name), getattr(c, name)), name
+    assert rebuilt.rng.bit_generator.state == kept.rng.bit_generator.state
+
+
+def test_style_crops_leave_out_colours_where_the_phase_reads_none():
+    with_colors, without = _whole_sampler(), _whole_sampler(colors=False)
+    a, b = with_colors.style(1), without.style(1)
+    assert a.colors.shape == (1, 3, *a.target_fine.shape[2:]) and b.colors is None
+    assert torch.equal(a.target_fine, b.target_fine) and torch.equal(a.mask_fine, b.mask_fine)
+    augmented = CropSampler(with_colors.styles, with_colors.contents, halo=4, crop=5, margin=2,
+                            mask_dilation=1, rng=np.random.default_rng(1),
+                            device=torch.device("cpu"), augment=True, colors=False)
+    assert augmented.style(0).colors is None and augmented.style(0).target_fine is not None
+
+
 def _arrays_equal(a, b) -> bool:
     """Two StyleData alike in every array."""
     return all(getattr(a, f).shape == getattr(b, f).shape
@@ -1058,6 +1096,26 @@ def test_a_preset_can_replace_the_categorys_texture_weights(one_thread):
     g2, _ = weighted_losses(2.0, 10.0)
     assert g1 != g0 and g2 - g0 == pytest.approx(2 * (g1 - g0), rel=1e-4)  # global + alpha style
     assert r10 > 0 and r20 == pytest.approx(2 * r10, rel=1e-5)
+
+
+def test_a_preset_can_replace_the_categorys_k2_weight(one_thread):
+    from shaddr_core.train.geometry import GeometryPhase
+
+    category, d, sampler, _ = _texture_start()
+    real, fake_in = sampler.style(1), sampler.content()
+
+    def g_loss(gamma: float | None) -> float:
+        """The loss one geometry G step hands to the optimizer, from the same weights."""
+        torch.manual_seed(0)
+        phase = GeometryPhase(replace(PRESETS["smoke"], geometry_gamma=gamma), category, 2, d)
+        seen = []
+        phase.update = lambda optimizer, loss: seen.append(float(loss.detach()))
+        phase._g_step(real, fake_in, phase._fake(phase.model_ddp, fake_in, real.style))
+        return seen[0]
+
+    assert g_loss(None) == g_loss(category.gamma)
+    k, half, whole = g_loss(0.0), g_loss(0.5), g_loss(1.0)
+    assert half > k and whole - k == pytest.approx(2 * (half - k), rel=1e-4)  # K + gamma K/2
 
 
 def test_texture_reconstruction_renders_on_the_chosen_geometry(one_thread):

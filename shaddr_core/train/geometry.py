@@ -7,8 +7,8 @@ style as fake; with ``style_negatives``, also another style's crop as fake for t
 style's branch), a generator step on the same fake (masked LSGAN: K + gamma * K/2, each
 global + alpha * style), then reconstruction steps (a style's own coarse crop and code must
 give back its smoothed fine and half targets, weight beta). Warm-up iterations do
-reconstruction only. alpha and beta are the category's unless the preset replaces them
-(``geometry_alpha``, ``geometry_beta``).
+reconstruction only. alpha, beta and gamma are the category's unless the preset replaces them
+(``geometry_alpha``, ``geometry_beta``, ``geometry_gamma``).
 """
 
 from __future__ import annotations
@@ -58,6 +58,7 @@ class GeometryPhase(Phase):
         self.alpha = category.alpha_geometry if preset.geometry_alpha is None \
             else preset.geometry_alpha
         self.beta = category.beta if preset.geometry_beta is None else preset.geometry_beta
+        self.gamma = category.gamma if preset.geometry_gamma is None else preset.geometry_gamma
         # an extra exemplar's reconstruction without its K/2 term leaves ``to_half`` out
         unused = preset.multiresolution and preset.extra_exemplars > 0 \
             and not preset.extra_half_recon
@@ -118,7 +119,7 @@ class GeometryPhase(Phase):
             df, dh = self.dis(fake["fine"], fake.get("half"))  # plain module: no DDP sync
         loss = generator_gan_loss(df.float(), real.style, fake_in.mask_fine, self.alpha)
         if dh is not None:
-            loss = loss + self.category.gamma * generator_gan_loss(
+            loss = loss + self.gamma * generator_gan_loss(
                 dh.float(), real.style, fake_in.mask_half, self.alpha)
         self.update(self.opt_g, loss)
         return float(loss.detach())

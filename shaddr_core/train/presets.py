@@ -3,7 +3,7 @@
 A preset travels inside every checkpoint (``TrainPreset.to_dict``), so a model is always
 rebuilt from what trained it. Loss weights are per category (``categories.Category``); a
 preset may replace each phase's two (``geometry_alpha``, ``geometry_beta``, ``texture_alpha``,
-``texture_beta``).
+``texture_beta``) and the geometry phase's K/2 weight (``geometry_gamma``).
 """
 
 from __future__ import annotations
@@ -63,6 +63,9 @@ class TrainPreset:
     ``alpha_geometry``."""
     geometry_beta: float | None = None
     """Weight of the geometry reconstruction terms; None = the category's ``beta``."""
+    geometry_gamma: float | None = None
+    """Weight of the K/2 adversarial term in the geometry generator loss; None = the
+    category's ``gamma`` (0.1, the authors' code; the paper gives 0.5)."""
     texture_alpha: float | None = None
     """Weight of the style branch in the texture generator loss; None = the category's
     ``alpha_texture``."""
