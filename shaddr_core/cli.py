@@ -234,16 +234,20 @@ def _add_evaluate(sub) -> None:
         import json
 
         from shaddr_core.evaluate import EvalSettings, evaluate, format_table, load_result
+        from shaddr_core.surface import LEVEL
 
         if args.saved is not None:
             scoring = [f"--{k}" for k in ("checkpoint", "ablation", "content", "limit",
-                                          "patches", "candidates", "seed", "device")
+                                          "patches", "candidates", "seed", "level",
+                                          "device")
                        if getattr(args, k) != p.get_default(k)]
             if scoring:
                 p.error(f"--from shows a saved result; {', '.join(scoring)} would score anew")
             result = load_result(args.saved, args.category)
         else:
-            settings = EvalSettings(args.patches, args.patches, args.candidates, args.seed)
+            level = LEVEL if args.level is None else args.level
+            settings = EvalSettings(args.patches, args.patches, args.candidates, args.seed,
+                                    level)
             result = evaluate(args.category, args.checkpoint, args.ablation, args.content,
                               args.limit, settings, args.device)
         if args.out is not None:
@@ -253,6 +257,12 @@ def _add_evaluate(sub) -> None:
             print(json.dumps({k: v for k, v in result.items() if k != "outputs"}, indent=2))
         else:
             print(format_table(result, args.by_style))
+
+    def occupancy_level(text: str) -> float:
+        level = float(text)
+        if not 0.0 < level < 1.0:
+            raise argparse.ArgumentTypeError(f"{text} is not between 0 and 1")
+        return level
 
     def metric_list(text: str) -> tuple[str, ...]:
         from shaddr_core.evaluate import METRICS
@@ -282,6 +292,9 @@ def _add_evaluate(sub) -> None:
                         "its surface and on its walls each (default 2000; IoU uses every "
                         "distinct surface patch)")
     p.add_argument("--seed", type=int, default=0, help="patch sampling seed (default 0)")
+    p.add_argument("--level", type=occupancy_level, default=None, metavar="L",
+                   help="occupancy above which a model's voxel is solid, in (0, 1) "
+                        "(default: the mesh surface's level; the result records it)")
     p.add_argument("--json", action="store_true", help="print the figures as JSON")
     p.add_argument("--out", type=Path, default=None,
                    help="also write the full result (with every output's figures) as JSON")

@@ -68,7 +68,7 @@ RESULT_KEYS = {"category": str, "test_shapes": int, "styles": list, "seconds": (
 
 @dataclass(frozen=True)
 class EvalSettings:
-    """Sample sizes and seed of the patch metrics."""
+    """How a model's outputs are read, and the sample sizes and seed of the patch metrics."""
 
     n_patches: int = 1000
     """Surface patches per output."""
@@ -78,6 +78,9 @@ class EvalSettings:
     """Sampled patches per style shape on its surface, and as many on its walls, for the
     F-score and the plain-wall test (IoU is taken against every distinct surface patch)."""
     seed: int = 0
+    level: float = LEVEL
+    """Occupancy level above which a model's voxel counts as solid: the mesh surface's (the
+    authors' 0.4). Only the models' outputs are thresholded; the baselines are boolean."""
 
 
 @dataclass
@@ -138,9 +141,10 @@ def load_test_shapes(folder: Path, category: str, limit: int | None = None) -> l
 
 
 def model_method(category: str, checkpoint: Path, device: str | None,
-                 style_names: list[str]) -> Method:
-    """The model in ``checkpoint`` as a method; evaluated style i is the model's style named
-    ``style_names[i]`` (a model without names takes the styles in library order)."""
+                 style_names: list[str], level: float = LEVEL) -> Method:
+    """The model in ``checkpoint`` as a method, its occupancy thresholded at ``level``;
+    evaluated style i is the model's style named ``style_names[i]`` (a model without names
+    takes the styles in library order)."""
     from shaddr_core.detailize import Detailizer
 
     detailizer = Detailizer.from_checkpoint(checkpoint, category=category, device=device)
@@ -152,7 +156,7 @@ def model_method(category: str, checkpoint: Path, device: str | None,
 
     def run(coarse: np.ndarray, style: int) -> Output:
         state = detailizer.detailize(coarse, codes[style], codes[style])
-        return Output(state.occupancy > LEVEL,
+        return Output(state.occupancy > level,
                       upsample_nearest(state.colors, detailizer.color_factor))
 
     return run
@@ -461,7 +465,7 @@ def evaluate(category: str, checkpoint: Path | None = None, ablation: Path | Non
     checkpoint = checkpoint if checkpoint is not None else bundled_checkpoint(category)
     if checkpoint is None:
         log.warning("no model to evaluate (no --checkpoint, no bundled model): baselines only")
-    models = {method: model_method(category, Path(path), device, names)
+    models = {method: model_method(category, Path(path), device, names, settings.level)
               for method, path in (("model", checkpoint), ("ablation", ablation))
               if path is not None}
     log.info("evaluating %d test shapes x %d styles; loading took %.1f s", len(shapes),
@@ -548,8 +552,9 @@ def format_table(result: dict, per_style: tuple[str, ...] = ()) -> str:
     lines = [header]
     lines += [_row(metric, width, list(methods.values()), metric, cols) for metric in METRICS
               if any(metric in f for f in methods.values())]
+    level = result.get("settings", {}).get("level", LEVEL)  # results before it was a setting
     lines.append(f"{result['test_shapes']} test shapes x {len(result['styles'])} styles, "
-                 f"{result['seconds']:.0f} s")
+                 f"models solid above occupancy {level:g}, {result['seconds']:.0f} s")
     for key, what in (("confusions", "looks most like another style (Div-IoU)"),
                       ("texture_confusions", "colours nearest another style's"),
                       ("missing_colors", f"lacks a colour of its truth (>= {MISSING_SHARE:.0%} "

@@ -196,7 +196,7 @@ def test_format_table_shows_each_metric_for_each_method(result):
     recall = lines[1 + E.METRICS.index("detail_recall")].split()
     swapped = f"{result['methods']['ablation']['detail_recall']:.3f}"
     assert recall[1:] == ["1.000", swapped, "0.000", swapped, "1.000"]
-    assert "2 test shapes x 2 styles" in lines[-4]
+    assert "2 test shapes x 2 styles, models solid above occupancy 0.4" in lines[-4]
     assert lines[-3].startswith("ablation: looks most like another style (Div-IoU): ")
     assert lines[-2].startswith("ablation: colours nearest another style's: ")
     assert all("a -> b x2" in ln and "b -> a x2" in ln for ln in lines[-3:-1])
@@ -272,6 +272,10 @@ def test_model_method_maps_styles_by_name(tmp_path):
     assert out.colors.shape == (80, 80, 80, 3) and out.colors.dtype == np.uint8
     with pytest.raises(CheckpointError, match="no style c"):
         E.model_method("tiny10", tmp_path, "cpu", ["a", "c"])
+    level = float(np.median(want.occupancy[want.occupancy > 0.4]))  # half of the solid
+    high = E.model_method("tiny10", tmp_path, "cpu", ["a", "b"], level=level)(coarse, 0)
+    np.testing.assert_array_equal(high.occupancy, want.occupancy > level)
+    assert 0 < high.occupancy.sum() < out.occupancy.sum()
 
 
 def test_load_test_shapes_spans_massings_before_turns(tmp_path):
@@ -318,12 +322,14 @@ def test_cli_evaluate_passes_its_options_and_writes_json(tmp_path, monkeypatch, 
     assert code == 0
     assert seen["limit"] == 3 and seen["content"] == tmp_path and seen["checkpoint"] is None
     assert seen["ablation"] == tmp_path / "abl.pt"
-    assert seen["settings"] == E.EvalSettings(50, 50, 70, 0)
+    assert seen["settings"] == E.EvalSettings(50, 50, 70, 0, level=0.4)
     printed = json.loads(capsys.readouterr().out)
     assert printed["methods"]["nearest"]["strict_iou"] == 1.0 and "outputs" not in printed
     assert json.loads(out.read_text())["outputs"] == [{"method": "nearest"}]
     cli.main(["evaluate", "--category", "building"])
     assert "strict_iou" in capsys.readouterr().out
+    cli.main(["evaluate", "--category", "building", "--level", "0.55", "--json"])
+    assert seen["settings"].level == 0.55
 
 
 def _saved(tmp_path, result, **changes) -> str:
@@ -368,6 +374,8 @@ def test_cli_evaluate_refuses_scoring_options_with_from_and_unknown_metrics(tmp_
     for argv, problem in ((["--from", "r.json", "--limit", "2"], "--limit would score anew"),
                           (["--from", "r.json", "--seed", "0", "--patches", "9"],
                            "--patches would score anew"),
+                          (["--from", "r.json", "--level", "0.5"], "--level would score anew"),
+                          (["--level", "1.2"], "1.2 is not between 0 and 1"),
                           (["--by-style", "div_iou,recall"], "unknown metric recall")):
         with pytest.raises(SystemExit) as exit_:
             cli.main(["evaluate", "--category", "building", *argv])
