@@ -229,6 +229,18 @@ def _add_bench(sub) -> None:
     p.set_defaults(func=run)
 
 
+def _metric_list(text: str) -> tuple[str, ...]:
+    """``--by-style`` and ``--metrics``: comma-separated names of ``evaluate.METRICS``."""
+    from shaddr_core.evaluate import METRICS
+
+    chosen = tuple(m for m in text.split(",") if m)
+    unknown = [m for m in chosen if m not in METRICS]
+    if unknown or not chosen:
+        raise argparse.ArgumentTypeError(
+            f"unknown metric {', '.join(unknown) or repr(text)}; one of {', '.join(METRICS)}")
+    return chosen
+
+
 def _add_evaluate(sub) -> None:
     def run(args: argparse.Namespace) -> None:
         import json
@@ -264,16 +276,6 @@ def _add_evaluate(sub) -> None:
             raise argparse.ArgumentTypeError(f"{text} is not between 0 and 1")
         return level
 
-    def metric_list(text: str) -> tuple[str, ...]:
-        from shaddr_core.evaluate import METRICS
-
-        chosen = tuple(m for m in text.split(",") if m)
-        unknown = [m for m in chosen if m not in METRICS]
-        if unknown or not chosen:
-            raise argparse.ArgumentTypeError(
-                f"unknown metric {', '.join(unknown) or repr(text)}; one of {', '.join(METRICS)}")
-        return chosen
-
     p = sub.add_parser("evaluate", help="metrics of the model, the baselines and the ground "
                                         "truth over the test content shapes")
     p.add_argument("--category", required=True, choices=sorted(CATEGORIES))
@@ -300,7 +302,7 @@ def _add_evaluate(sub) -> None:
                    help="also write the full result (with every output's figures) as JSON")
     p.add_argument("--from", dest="saved", type=Path, default=None, metavar="FILE",
                    help="show a result that --out wrote, without scoring again")
-    p.add_argument("--by-style", type=metric_list, default=(), metavar="METRIC[,METRIC]",
+    p.add_argument("--by-style", type=_metric_list, default=(), metavar="METRIC[,METRIC]",
                    help="also print these metrics taken apart by style (e.g. "
                         "div_iou,detail_recall,style_recall)")
     p.add_argument("--device", choices=("cpu", "cuda"), default=None,
@@ -327,6 +329,7 @@ def build_parser() -> argparse.ArgumentParser:
     _add_detailize(sub)
     _add_bench(sub)
     _add_evaluate(sub)
+    _add_compare(sub)
     _add_gallery(sub)
     _add_error_maps(sub)
     return parser
@@ -340,6 +343,35 @@ def _add_picture_args(p: argparse.ArgumentParser, output_help: str) -> None:
                    help="model file or folder (default: the bundled checkpoints/<category>)")
     p.add_argument("--content", type=Path, default=None,
                    help="prepared data folder (default: the user folder's)")
+
+
+def _add_compare(sub) -> None:
+    def run(args: argparse.Namespace) -> None:
+        import json
+
+        from shaddr_core.compare import format_paired, load_side, paired_differences, paired_json
+        from shaddr_core.evaluate import METRICS
+
+        base, other = load_side(args.base, args.category), load_side(args.other, args.category)
+        pairs = paired_differences(base, other, args.metrics or METRICS)
+        if args.json:
+            print(json.dumps(paired_json(pairs, base, other), indent=2))
+        else:
+            print(format_paired(pairs, base, other))
+
+    p = sub.add_parser("compare", help="paired differences between two evaluated models, "
+                                       "output by output, with standard errors")
+    p.add_argument("--category", required=True, choices=sorted(CATEGORIES))
+    p.add_argument("base", metavar="BASE[:METHOD]",
+                   help="a result that `evaluate --out` wrote; METHOD is model (the default), "
+                        "ablation, nearest, wrong_style or ground_truth")
+    p.add_argument("other", metavar="OTHER[:METHOD]",
+                   help="the result to set against it (the same file, with another METHOD, "
+                        "compares two methods of one run)")
+    p.add_argument("--metrics", type=_metric_list, default=None, metavar="METRIC[,METRIC]",
+                   help="the metrics to compare (default: every one both report)")
+    p.add_argument("--json", action="store_true", help="print the differences as JSON")
+    p.set_defaults(func=run)
 
 
 def _add_gallery(sub) -> None:
