@@ -245,21 +245,23 @@ def _add_evaluate(sub) -> None:
     def run(args: argparse.Namespace) -> None:
         import json
 
+        from shaddr_core.detailize import CARVE_LEVEL
         from shaddr_core.evaluate import EvalSettings, evaluate, format_table, load_result
         from shaddr_core.surface import LEVEL
 
         if args.saved is not None:
             scoring = [f"--{k}" for k in ("checkpoint", "ablation", "content", "limit",
                                           "patches", "candidates", "seed", "level",
-                                          "device")
+                                          "carve_level", "device")
                        if getattr(args, k) != p.get_default(k)]
             if scoring:
                 p.error(f"--from shows a saved result; {', '.join(scoring)} would score anew")
             result = load_result(args.saved, args.category)
         else:
-            level = LEVEL if args.level is None else args.level
-            settings = EvalSettings(args.patches, args.patches, args.candidates, args.seed,
-                                    level)
+            settings = EvalSettings(
+                args.patches, args.patches, args.candidates, args.seed,
+                LEVEL if args.level is None else args.level,
+                CARVE_LEVEL if args.carve_level is None else args.carve_level)
             result = evaluate(args.category, args.checkpoint, args.ablation, args.content,
                               args.limit, settings, args.device)
         if args.out is not None:
@@ -297,6 +299,10 @@ def _add_evaluate(sub) -> None:
     p.add_argument("--level", type=occupancy_level, default=None, metavar="L",
                    help="occupancy above which a model's voxel is solid, in (0, 1) "
                         "(default: the mesh surface's level; the result records it)")
+    p.add_argument("--carve-level", type=occupancy_level, default=None, metavar="L",
+                   help="the occupancy a voxel inside the coarse shape needs to stay solid "
+                        "(default: the detailizer's; the mesh surface's level reads the "
+                        "output at one level, as the paper does)")
     p.add_argument("--json", action="store_true", help="print the figures as JSON")
     p.add_argument("--out", type=Path, default=None,
                    help="also write the full result (with every output's figures) as JSON")

@@ -12,6 +12,11 @@ and the colours first, at about half the cost, then the x8 layers from where tha
 
 Symmetric categories generate the upper half along z (``z >= k / 2``) and mirror it.
 
+The occupancy is read at two levels (``CARVE_LEVEL``): inside the coarse shape a voxel stays
+solid only above ``carve_level``, outside it above the surface's ``LEVEL``. The state holds
+the generator's output lowered by their difference inside the coarse shape, so that one iso
+level, ``LEVEL``, reads it everywhere: in the mesh, the evaluation and the pictures alike.
+
 ``EditSession`` chains a Detailizer and a ``surface.BlockMesher``: the engine the inference
 worker runs (a new shape's K/2 mesh first), and what ``shaddr-core bench`` times.
 """
@@ -36,7 +41,7 @@ from shaddr_core.nets.generator import pass_cost
 from shaddr_core.nets.layers import CODE_DIM
 from shaddr_core.shapes import Mesh, check_grid
 from shaddr_core.style_field import StyleField
-from shaddr_core.surface import BlockMesher, Box, extract_mesh, union_box
+from shaddr_core.surface import LEVEL, BlockMesher, Box, extract_mesh, union_box
 from shaddr_core.voxels import bounding_box, crop_box, dilate, ground_row, split_boxes
 from shaddr_core.worker import Request, Result
 
@@ -46,8 +51,8 @@ log = logging.getLogger(__name__)
 class Detailed:
     """A detailized shape and what it was made from.
 
-    occupancy : (K/r)^3 float32, the masked generator output (r = ``factor``); the surface is
-        at level 0.4
+    occupancy : (K/r)^3 float32, the masked generator output (r = ``factor``), lowered by
+        ``carve_level - LEVEL`` inside the coarse shape; the surface is at ``LEVEL`` (0.4)
     colors : (K/f, K/f, K/f, 3) uint8 (f = ``Detailizer.color_factor``); only the colours of
         occupied voxels are meaningful (the texture generator is not masked)
     coarse : (k, k, k) bool, the input
@@ -97,6 +102,16 @@ class BoxInputs:
         return self.first_level + self.halo - net.halo
 
 
+CARVE_LEVEL = 0.6
+"""The occupancy a fine voxel inside the coarse shape needs to stay solid (outside it:
+``LEVEL``). Where a generator cannot tell where a window or a recess goes, its reconstruction
+term leaves the voxels there between solid and empty, and most of the coarse shape is solid,
+so at 0.4 it carves too little (carved recall 0.45 against added 0.52). On 6 train massings
+that train nothing, in 8 styles, the detail F1 of the shipped model peaks at 0.60-0.65 inside
+(0.40 outside): precision / recall 0.725 / 0.604 at 0.4, 0.693 / 0.659 at 0.6, 0.590 / 0.705
+at 0.7 (checkpoints/README.md, "Session 52")."""
+
+
 def _numpy(occ: torch.Tensor) -> np.ndarray:
     """(1, 1, D, H, W) network occupancy -> (D, H, W) float32."""
     return occ[0, 0].float().cpu().numpy()
@@ -144,12 +159,18 @@ class Detailizer:
         ``texture_codes`` are None for a model trained for geometry only (grey colours).
     device : "cpu", "cuda" or None (CUDA when available).
     precision : "bf16" (autocast; the default where the hardware has it) or "fp32".
+    carve_level : the occupancy above which a voxel inside the coarse shape stays solid
+        (``CARVE_LEVEL``; ``LEVEL`` reads the output as the paper does, at one level)
     """
 
     def __init__(self, category: Category, geometry: GeometryGenerator,
                  texture: TextureGenerator | None, geometry_codes: torch.Tensor,
                  texture_codes: torch.Tensor | None, device: str | torch.device | None = None,
-                 precision: str | None = None, style_names: list[str] | None = None) -> None:
+                 precision: str | None = None, style_names: list[str] | None = None,
+                 carve_level: float = CARVE_LEVEL) -> None:
+        if not 0.0 < carve_level < 1.0:
+            raise ValueError(f"carve_level: expected a level between 0 and 1, got {carve_level}")
+        self.carve_level = float(carve_level)
         if device is None:
             device = "cuda" if torch.cuda.is_available() else "cpu"
         self.device = torch.device(device)
@@ -194,7 +215,8 @@ class Detailizer:
     @classmethod
     def from_checkpoint(cls, path: str | Path, category: str | None = None,
                         device: str | torch.device | None = None,
-                        precision: str | None = None) -> Detailizer:
+                        precision: str | None = None,
+                        carve_level: float = CARVE_LEVEL) -> Detailizer:
         """Load a model file (``model.pt``), a training checkpoint, or a folder holding one.
 
         Raises CheckpointError naming the file if it is missing, unreadable, of another format
@@ -227,7 +249,7 @@ class Detailizer:
         log.info("loaded %s (%s, %d styles, steps %s)", path, name, n, model.steps)
         try:
             return cls(model.category, model.geometry, model.texture, model.geometry_codes,
-                       model.texture_codes, device, precision, model.style_names)
+                       model.texture_codes, device, precision, model.style_names, carve_level)
         except ValueError as exc:
             raise CheckpointError(path, str(exc)) from None
 
@@ -336,6 +358,20 @@ class Detailizer:
         rgb = (rgb.permute(1, 2, 3, 0).float().clamp(0, 1) * 255).round().to(torch.uint8)
         return rgb.cpu().numpy()
 
+    def _occupancy(self, occ: torch.Tensor, coarse: np.ndarray, lo: np.ndarray,
+                   hi: np.ndarray) -> np.ndarray:
+        """A network occupancy of the coarse voxels ``[lo, hi)`` (fine or "half") as float32,
+        lowered by ``carve_level - LEVEL`` inside the coarse shape (see the module doc)."""
+        out = np.ascontiguousarray(_numpy(occ))  # "half" is a channel of a wider output
+        shift = np.float32(self.carve_level - LEVEL)
+        if shift:
+            n = hi - lo
+            s = out.shape[0] // n[0]  # output voxels a side per coarse voxel
+            inside = coarse[lo[0]:hi[0], lo[1]:hi[1], lo[2]:hi[2]]
+            blocks = out.reshape(n[0], s, n[1], s, n[2], s)  # a view of out
+            blocks -= shift * inside[:, None, :, None, :, None]
+        return out
+
     def _run(self, coarse: np.ndarray, lo: np.ndarray, hi: np.ndarray, styles: StyleField
              ) -> tuple[np.ndarray, np.ndarray]:
         """Outputs for the coarse voxels ``[lo, hi)``, n = hi - lo.
@@ -348,7 +384,8 @@ class Detailizer:
         with self._mode():
             _, x4 = g.to_x4(x, code, level=inp.level(g))
             rgb = self._colors(inp, lo, hi, x4)
-            return _numpy(g.from_x4(x, code, x4, self.slab_rows)), rgb
+            occ = g.from_x4(x, code, x4, self.slab_rows)
+        return self._occupancy(occ, coarse, lo, hi), rgb
 
     # ----- full and incremental passes ---------------------------------------------------------
 
@@ -467,7 +504,8 @@ class Detailizer:
             with self._mode():
                 out, x4 = g.to_x4(inp.cut(g, inp.x), inp.cut(g, inp.gcode), ("half",),
                                   inp.level(g))
-                self._put(half.occupancy, _numpy(out["half"]), lo, hi, 2)
+                self._put(half.occupancy, self._occupancy(out["half"], state.coarse, lo, hi),
+                          lo, hi, 2)
                 self._put(state.colors, self._colors(inp, lo, hi, x4), lo, hi,
                           self.color_factor)
             rest.append((lo, hi, inp, x4))
@@ -477,7 +515,7 @@ class Detailizer:
             with self._mode():
                 occ = g.from_x4(inp.cut(g, inp.x), inp.cut(g, inp.gcode), x4,
                                 self.slab_rows)
-            self._put(state.occupancy, _numpy(occ), lo, hi, 1)
+            self._put(state.occupancy, self._occupancy(occ, state.coarse, lo, hi), lo, hi, 1)
         state.box = half.box
         yield state
 

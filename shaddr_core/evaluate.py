@@ -42,6 +42,7 @@ import torch
 
 from shaddr_core import metrics, paths, prepare
 from shaddr_core.categories import Category, get_category
+from shaddr_core.detailize import CARVE_LEVEL, Detailizer
 from shaddr_core.errors import CheckpointError, VoxelFileError
 from shaddr_core.formats.npz import load_coarse_npz, load_style
 from shaddr_core.procedural.catalog import STYLES
@@ -79,8 +80,13 @@ class EvalSettings:
     F-score and the plain-wall test (IoU is taken against every distinct surface patch)."""
     seed: int = 0
     level: float = LEVEL
-    """Occupancy level above which a model's voxel counts as solid: the mesh surface's (the
-    authors' 0.4). Only the models' outputs are thresholded; the baselines are boolean."""
+    """Level above which a model's voxel counts as solid: the mesh surface's (the authors'
+    0.4), on the detailizer's occupancy, which inside the coarse shape is lowered by
+    ``carve_level - LEVEL``. Only the models' outputs are thresholded; the baselines are
+    boolean."""
+    carve_level: float = CARVE_LEVEL
+    """The detailizer's ``carve_level``: ``LEVEL`` reads the generator's output at one level,
+    as the paper does."""
 
 
 @dataclass
@@ -141,13 +147,13 @@ def load_test_shapes(folder: Path, category: str, limit: int | None = None) -> l
 
 
 def model_method(category: str, checkpoint: Path, device: str | None,
-                 style_names: list[str], level: float = LEVEL) -> Method:
-    """The model in ``checkpoint`` as a method, its occupancy thresholded at ``level``;
-    evaluated style i is the model's style named ``style_names[i]`` (a model without names
-    takes the styles in library order)."""
-    from shaddr_core.detailize import Detailizer
-
-    detailizer = Detailizer.from_checkpoint(checkpoint, category=category, device=device)
+                 style_names: list[str], level: float = LEVEL,
+                 carve_level: float = CARVE_LEVEL) -> Method:
+    """The model in ``checkpoint`` as a method, read with ``carve_level`` and thresholded at
+    ``level`` (``EvalSettings``); evaluated style i is the model's style named
+    ``style_names[i]`` (a model without names takes the styles in library order)."""
+    detailizer = Detailizer.from_checkpoint(checkpoint, category=category, device=device,
+                                            carve_level=carve_level)
     names = detailizer.style_names or style_names
     missing = [n for n in style_names if n not in names]
     if missing:
@@ -465,7 +471,8 @@ def evaluate(category: str, checkpoint: Path | None = None, ablation: Path | Non
     checkpoint = checkpoint if checkpoint is not None else bundled_checkpoint(category)
     if checkpoint is None:
         log.warning("no model to evaluate (no --checkpoint, no bundled model): baselines only")
-    models = {method: model_method(category, Path(path), device, names, settings.level)
+    models = {method: model_method(category, Path(path), device, names, settings.level,
+                                   settings.carve_level)
               for method, path in (("model", checkpoint), ("ablation", ablation))
               if path is not None}
     log.info("evaluating %d test shapes x %d styles; loading took %.1f s", len(shapes),
@@ -552,9 +559,12 @@ def format_table(result: dict, per_style: tuple[str, ...] = ()) -> str:
     lines = [header]
     lines += [_row(metric, width, list(methods.values()), metric, cols) for metric in METRICS
               if any(metric in f for f in methods.values())]
-    level = result.get("settings", {}).get("level", LEVEL)  # results before it was a setting
+    settings = result.get("settings", {})  # results before these were settings: one level
+    level = settings.get("level", LEVEL)
+    inside = level + settings.get("carve_level", LEVEL) - LEVEL
     lines.append(f"{result['test_shapes']} test shapes x {len(result['styles'])} styles, "
-                 f"models solid above occupancy {level:g}, {result['seconds']:.0f} s")
+                 f"models solid above occupancy {level:g} ({inside:g} inside the coarse "
+                 f"shape), {result['seconds']:.0f} s")
     for key, what in (("confusions", "looks most like another style (Div-IoU)"),
                       ("texture_confusions", "colours nearest another style's"),
                       ("missing_colors", f"lacks a colour of its truth (>= {MISSING_SHARE:.0%} "

@@ -10,7 +10,7 @@ import pytest
 import torch
 
 from shaddr_core.categories import Category
-from shaddr_core.detailize import Detailizer, EditSession, half_mesh
+from shaddr_core.detailize import CARVE_LEVEL, Detailizer, EditSession, half_mesh
 from shaddr_core.errors import CheckpointError, GridError
 from shaddr_core.masks import generator_mask
 from shaddr_core.nets import GeneratorConfig, GeometryGenerator, TextureGenerator
@@ -18,7 +18,7 @@ from shaddr_core.shapes import Mesh
 from shaddr_core.surface import LEVEL, extract_mesh
 from shaddr_core.train.checkpoint import atomic_save, model_from_checkpoint, new_checkpoint
 from shaddr_core.train.presets import SMOKE
-from shaddr_core.voxels import bounding_box, downsample_max
+from shaddr_core.voxels import bounding_box, downsample_max, upsample_nearest
 from shaddr_core.worker import Request
 
 TINY = GeneratorConfig(backbone_channels=(8, 8), dilations=(1, 1),
@@ -60,6 +60,13 @@ def _padded(coarse: np.ndarray, h: int) -> torch.Tensor:
     return torch.from_numpy(np.pad(coarse, h).astype(np.float32))[None, None]
 
 
+def _read(occ: np.ndarray, coarse: np.ndarray, carve_level: float = CARVE_LEVEL) -> np.ndarray:
+    """A network occupancy as a detailizer holds it: lowered by ``carve_level - LEVEL``
+    inside the coarse shape, at the occupancy's own resolution."""
+    inside = upsample_nearest(coarse, occ.shape[0] // coarse.shape[0])
+    return occ - np.float32(carve_level - LEVEL) * inside
+
+
 def _assert_dense_colors(state, rgb: torch.Tensor, coarse: np.ndarray) -> None:
     """``state``'s colours are a dense pass's ``rgb`` (3, K, K, K) inside the generator mask."""
     mask = generator_mask(coarse, 8)
@@ -75,7 +82,7 @@ def _assert_dense_pass(state, coarse: np.ndarray, geometry_style: int, texture_s
     x = _padded(coarse, geometry.halo)
     g, t = slice(geometry_style, geometry_style + 1), slice(texture_style, texture_style + 1)
     with torch.no_grad():
-        occ = geometry(x, gcodes[g])["fine"][0, 0].numpy()
+        occ = _read(geometry(x, gcodes[g])["fine"][0, 0].numpy(), coarse)
         rgb = texture(x, gcodes[g], tcodes[t])["fine"][0]
     np.testing.assert_allclose(state.occupancy, occ, atol=1e-5, rtol=0)
     _assert_dense_colors(state, rgb, coarse)
@@ -106,6 +113,26 @@ def _assert_same_mesh(a, b, atol: float = 1e-4) -> None:
     assert dist.max() <= atol and len(np.unique(match)) == len(match)
     np.testing.assert_array_equal(a.colors, b.colors[match])
     np.testing.assert_array_equal(_faces(match[a.faces]), _faces(b.faces))
+
+
+def test_inside_the_coarse_shape_a_voxel_is_solid_above_the_carve_level():
+    coarse = _shape()
+    nets = _nets()
+    with torch.no_grad():
+        nets[0].outputs["to_fine"].bias.fill_(0.15)  # 0.4-0.8 inside the shape: both levels
+    paper = Detailizer(CATEGORY, *nets, device="cpu", precision="fp32", carve_level=LEVEL)
+    ours = Detailizer(CATEGORY, *nets, device="cpu", precision="fp32")
+    assert ours.carve_level == CARVE_LEVEL > LEVEL
+    raw, read = paper.detailize(coarse, 1, 1).occupancy, ours.detailize(coarse, 1, 1).occupancy
+    inside = upsample_nearest(coarse, 8)
+    np.testing.assert_array_equal(read[~inside], raw[~inside])
+    np.testing.assert_allclose(read[inside], raw[inside] - (CARVE_LEVEL - LEVEL), atol=1e-6)
+    clear = (np.abs(raw - LEVEL) > 1e-5) & (np.abs(raw - CARVE_LEVEL) > 1e-5)
+    rule = np.where(inside, raw > CARVE_LEVEL, raw > LEVEL)
+    np.testing.assert_array_equal((read > LEVEL)[clear], rule[clear])
+    assert ((read > LEVEL) != (raw > LEVEL)).any()  # the untrained nets have voxels to carve
+    with pytest.raises(ValueError, match="carve_level"):
+        Detailizer(CATEGORY, *_nets(), device="cpu", carve_level=1.0)
 
 
 def test_full_pass_equals_a_dense_pass_over_the_whole_grid():
@@ -163,7 +190,7 @@ def test_a_height_input_is_exact_in_full_and_incremental_passes_and_follows_the_
     with torch.no_grad():
         h = geometry.halo
         x = _padded(coarse, h)
-        occ = geometry(x, gcodes[1:2], level=-h)["fine"][0, 0].numpy()
+        occ = _read(geometry(x, gcodes[1:2], level=-h)["fine"][0, 0].numpy(), coarse)
         # the level changes the features (an untrained head hardly passes them on)
         features = [geometry.backbone(x, gcodes[1:2], lv) for lv in (-h, 1 - h)]
         h = texture.halo
@@ -250,7 +277,8 @@ def test_the_progressive_pass_gives_the_half_output_then_the_full_pass(symmetric
     # the K/2 result is the geometry generator's "half" output over the whole grid (over its
     # upper half, mirrored, for a symmetric category)
     with torch.no_grad():
-        dense = d.geometry(_padded(coarse, d.halo), d.geometry_codes[1:2])["half"][0, 0].numpy()
+        dense = _read(d.geometry(_padded(coarse, d.halo), d.geometry_codes[1:2])["half"]
+                      [0, 0].numpy(), coarse)
     z = 40 if symmetric else 0
     np.testing.assert_allclose(half.occupancy[:, :, z:], dense[:, :, z:], atol=1e-5, rtol=0)
     if symmetric:

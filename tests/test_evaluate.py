@@ -11,7 +11,7 @@ import torch
 from shaddr_core import cli, content
 from shaddr_core import evaluate as E
 from shaddr_core.categories import Category
-from shaddr_core.detailize import Detailizer
+from shaddr_core.detailize import CARVE_LEVEL, Detailizer
 from shaddr_core.errors import CheckpointError, VoxelFileError
 from shaddr_core.formats.npz import save_style
 from shaddr_core.metrics import detail_scores, edges
@@ -196,7 +196,12 @@ def test_format_table_shows_each_metric_for_each_method(result):
     recall = lines[1 + E.METRICS.index("detail_recall")].split()
     swapped = f"{result['methods']['ablation']['detail_recall']:.3f}"
     assert recall[1:] == ["1.000", swapped, "0.000", swapped, "1.000"]
-    assert "2 test shapes x 2 styles, models solid above occupancy 0.4" in lines[-4]
+    # a result without the levels among its settings was read at one level, before they were
+    assert ("2 test shapes x 2 styles, models solid above occupancy 0.4 (0.4 inside the "
+            "coarse shape)") in lines[-4]
+    read = {**result, **RUN, "settings": {"level": 0.45, "carve_level": CARVE_LEVEL}}
+    assert (f"models solid above occupancy 0.45 ({CARVE_LEVEL + 0.05:g} inside the coarse "
+            "shape)") in E.format_table(read)
     assert lines[-3].startswith("ablation: looks most like another style (Div-IoU): ")
     assert lines[-2].startswith("ablation: colours nearest another style's: ")
     assert all("a -> b x2" in ln and "b -> a x2" in ln for ln in lines[-3:-1])
@@ -276,6 +281,11 @@ def test_model_method_maps_styles_by_name(tmp_path):
     high = E.model_method("tiny10", tmp_path, "cpu", ["a", "b"], level=level)(coarse, 0)
     np.testing.assert_array_equal(high.occupancy, want.occupancy > level)
     assert 0 < high.occupancy.sum() < out.occupancy.sum()
+    paper = E.model_method("tiny10", tmp_path, "cpu", ["a", "b"], carve_level=0.4)(coarse, 0)
+    want = Detailizer.from_checkpoint(tmp_path, category="tiny10", device="cpu",
+                                      carve_level=0.4).detailize(coarse, 1, 1)
+    np.testing.assert_array_equal(paper.occupancy, want.occupancy > 0.4)
+    assert (paper.occupancy & ~out.occupancy).any()  # the default carves more inside
 
 
 def test_load_test_shapes_spans_massings_before_turns(tmp_path):
@@ -329,7 +339,9 @@ def test_cli_evaluate_passes_its_options_and_writes_json(tmp_path, monkeypatch, 
     cli.main(["evaluate", "--category", "building"])
     assert "strict_iou" in capsys.readouterr().out
     cli.main(["evaluate", "--category", "building", "--level", "0.55", "--json"])
-    assert seen["settings"].level == 0.55
+    assert seen["settings"].level == 0.55 and seen["settings"].carve_level == CARVE_LEVEL
+    cli.main(["evaluate", "--category", "building", "--carve-level", "0.4", "--json"])
+    assert seen["settings"] == E.EvalSettings(1000, 1000, 2000, 0, 0.4, 0.4)
 
 
 def _saved(tmp_path, result, **changes) -> str:
