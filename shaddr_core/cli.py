@@ -250,18 +250,22 @@ def _add_evaluate(sub) -> None:
         from shaddr_core.surface import LEVEL
 
         if args.saved is not None:
-            scoring = [f"--{k}" for k in ("checkpoint", "ablation", "content", "limit",
-                                          "patches", "candidates", "seed", "level",
-                                          "carve_level", "device")
+            scoring = [f"--{k.replace('_', '-')}"
+                       for k in ("checkpoint", "ablation", "content", "limit", "patches",
+                                 "candidates", "seed", "level", "carve_level", "device")
                        if getattr(args, k) != p.get_default(k)]
             if scoring:
                 p.error(f"--from shows a saved result; {', '.join(scoring)} would score anew")
             result = load_result(args.saved, args.category)
         else:
-            settings = EvalSettings(
-                args.patches, args.patches, args.candidates, args.seed,
-                LEVEL if args.level is None else args.level,
-                CARVE_LEVEL if args.carve_level is None else args.carve_level)
+            level = LEVEL if args.level is None else args.level
+            carve = CARVE_LEVEL if args.carve_level is None else args.carve_level
+            if level + carve - LEVEL >= 1.0:
+                p.error(f"--level {level:g} with --carve-level {carve:g} reads the inside of "
+                        f"the coarse shape at {level + carve - LEVEL:g}: nothing is solid there")
+            settings = EvalSettings(n_patches=args.patches, n_facade=args.patches,
+                                    n_candidates=args.candidates, seed=args.seed, level=level,
+                                    carve_level=carve)
             result = evaluate(args.category, args.checkpoint, args.ablation, args.content,
                               args.limit, settings, args.device)
         if args.out is not None:
@@ -297,12 +301,13 @@ def _add_evaluate(sub) -> None:
                         "distinct surface patch)")
     p.add_argument("--seed", type=int, default=0, help="patch sampling seed (default 0)")
     p.add_argument("--level", type=occupancy_level, default=None, metavar="L",
-                   help="occupancy above which a model's voxel is solid, in (0, 1) "
+                   help="occupancy above which a model's voxel outside the coarse shape is "
+                        "solid, in (0, 1); inside it the carve level moves by as much "
                         "(default: the mesh surface's level; the result records it)")
     p.add_argument("--carve-level", type=occupancy_level, default=None, metavar="L",
                    help="the occupancy a voxel inside the coarse shape needs to stay solid "
-                        "(default: the detailizer's; the mesh surface's level reads the "
-                        "output at one level, as the paper does)")
+                        "at the default --level (default: the detailizer's; the mesh "
+                        "surface's level reads the output at one level, as the paper does)")
     p.add_argument("--json", action="store_true", help="print the figures as JSON")
     p.add_argument("--out", type=Path, default=None,
                    help="also write the full result (with every output's figures) as JSON")
@@ -360,6 +365,10 @@ def _add_compare(sub) -> None:
 
         base, other = load_side(args.base, args.category), load_side(args.other, args.category)
         pairs = paired_differences(base, other, args.metrics or METRICS)
+        missing = [m for m in args.metrics or () if m not in {p.metric for p in pairs}]
+        if missing:
+            raise ShaddrError(f"{base.label} and {other.label} do not both report "
+                              f"{', '.join(missing)} for every shared output")
         if args.json:
             print(json.dumps(paired_json(pairs, base, other), indent=2))
         else:

@@ -17,6 +17,7 @@ import numpy as np
 
 from shaddr_core.errors import ShaddrError, VoxelFileError
 from shaddr_core.evaluate import METHODS, METRICS, load_result
+from shaddr_core.surface import LEVEL
 
 Key = tuple[int, str]
 """An output: (test shape's content index, style name)."""
@@ -31,7 +32,7 @@ class Side:
     rows: dict[Key, dict]
     """The method's outputs by (content, style)."""
     settings: dict
-    """How the result was scored (``evaluate``'s "settings"; empty for old results)."""
+    """How the result was scored: ``evaluate``'s "settings" and its content folder."""
 
 
 @dataclass(frozen=True)
@@ -75,8 +76,15 @@ def load_side(spec: str, category: str) -> Side:
         keyed = {(int(r["content"]), str(r["style"])): r for r in rows}
     except (KeyError, TypeError, ValueError) as exc:
         raise VoxelFileError(path, f"an output without its content and style ({exc!r})") from None
-    settings = result.get("settings")
-    return Side(f"{path}:{method}", keyed, settings if isinstance(settings, dict) else {})
+    # results before the levels were settings read the models at one level; where the
+    # content came from decides which shapes the indices are
+    settings = {"level": LEVEL, "carve_level": LEVEL, **result.get("settings", {}),
+                "content": result.get("content")}
+    return Side(f"{path}:{method}", keyed, settings)
+
+
+def _number(value: object) -> bool:
+    return isinstance(value, (int, float)) and not isinstance(value, bool)
 
 
 def paired_differences(base: Side, other: Side, metrics: tuple[str, ...] = METRICS
@@ -90,10 +98,14 @@ def paired_differences(base: Side, other: Side, metrics: tuple[str, ...] = METRI
     pairs = []
     for metric in metrics:
         values = [(base.rows[k].get(metric), other.rows[k].get(metric)) for k in keys]
-        if not all(isinstance(a, (int, float)) and isinstance(b, (int, float))
-                   for a, b in values):
+        if not all(_number(a) and _number(b) for a, b in values):
             continue
         a, b = np.array(values, np.float64).T
+        for side, column in ((base, a), (other, b)):
+            bad = np.flatnonzero(~np.isfinite(column))
+            if len(bad):
+                raise ShaddrError(f"{side.label}: output {keys[bad[0]]} has {metric} "
+                                  f"{column[bad[0]]}, not a finite number")
         d = b - a
         stderr = float(d.std(ddof=1) / math.sqrt(len(d))) if len(d) > 1 else math.nan
         pairs.append(Paired(metric, len(d), float(a.mean()), float(b.mean()), float(d.mean()),
@@ -117,7 +129,7 @@ def setting_changes(base: Side, other: Side) -> dict[str, list]:
 def format_paired(pairs: list[Paired], base: Side, other: Side) -> str:
     """The differences as a plain-text table, one row per metric."""
     only_base, only_other = unpaired(base, other)
-    n = pairs[0].outputs if pairs else len(base.rows.keys() & other.rows.keys())
+    n = len(base.rows.keys() & other.rows.keys())
     lines = [f"{other.label} minus {base.label}, paired over {n} outputs (test shape x style)"]
     if only_base or only_other:
         lines.append(f"left out: {only_base} outputs only in {base.label}, {only_other} only "

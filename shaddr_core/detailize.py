@@ -112,6 +112,12 @@ that train nothing, in 8 styles, the detail F1 of the shipped model peaks at 0.6
 at 0.7 (checkpoints/README.md, "Session 52")."""
 
 
+def _checked_carve_level(level: float) -> float:
+    if not 0.0 < level < 1.0:
+        raise ValueError(f"carve_level: expected a level between 0 and 1, got {level}")
+    return float(level)
+
+
 def _numpy(occ: torch.Tensor) -> np.ndarray:
     """(1, 1, D, H, W) network occupancy -> (D, H, W) float32."""
     return occ[0, 0].float().cpu().numpy()
@@ -168,9 +174,7 @@ class Detailizer:
                  texture_codes: torch.Tensor | None, device: str | torch.device | None = None,
                  precision: str | None = None, style_names: list[str] | None = None,
                  carve_level: float = CARVE_LEVEL) -> None:
-        if not 0.0 < carve_level < 1.0:
-            raise ValueError(f"carve_level: expected a level between 0 and 1, got {carve_level}")
-        self.carve_level = float(carve_level)
+        self.carve_level = _checked_carve_level(carve_level)
         if device is None:
             device = "cuda" if torch.cuda.is_available() else "cpu"
         self.device = torch.device(device)
@@ -224,6 +228,7 @@ class Detailizer:
         """
         from shaddr_core.train.checkpoint import CHECKPOINT_NAME, MODEL_NAME, load_model
 
+        _checked_carve_level(carve_level)  # a bad level is the caller's, not the file's
         path = Path(path)
         if path.is_dir():
             path = next((path / n for n in (MODEL_NAME, CHECKPOINT_NAME)
@@ -362,7 +367,7 @@ class Detailizer:
                    hi: np.ndarray) -> np.ndarray:
         """A network occupancy of the coarse voxels ``[lo, hi)`` (fine or "half") as float32,
         lowered by ``carve_level - LEVEL`` inside the coarse shape (see the module doc)."""
-        out = np.ascontiguousarray(_numpy(occ))  # "half" is a channel of a wider output
+        out = np.ascontiguousarray(_numpy(occ))  # a channels-last output is strided
         shift = np.float32(self.carve_level - LEVEL)
         if shift:
             n = hi - lo

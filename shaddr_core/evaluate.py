@@ -509,6 +509,10 @@ def load_result(path: Path, category: str) -> dict:
         raise VoxelFileError(path, "not an evaluation result written by `evaluate --out` "
                                    f"(no {', '.join(missing)})")
     wrong = [k for k, kind in RESULT_KEYS.items() if not isinstance(result[k], kind)]
+    settings = result.get("settings", {})
+    if not isinstance(settings, dict) or not all(
+            isinstance(settings.get(k, LEVEL), (int, float)) for k in ("level", "carve_level")):
+        wrong.append("settings")
     if wrong:
         raise VoxelFileError(path, f"an evaluation result with malformed {', '.join(wrong)}")
     if result["category"] != category:
@@ -559,7 +563,7 @@ def format_table(result: dict, per_style: tuple[str, ...] = ()) -> str:
     lines = [header]
     lines += [_row(metric, width, list(methods.values()), metric, cols) for metric in METRICS
               if any(metric in f for f in methods.values())]
-    settings = result.get("settings", {})  # results before these were settings: one level
+    settings = result.get("settings") or {}  # results before these were settings: one level
     level = settings.get("level", LEVEL)
     inside = level + settings.get("carve_level", LEVEL) - LEVEL
     lines.append(f"{result['test_shapes']} test shapes x {len(result['styles'])} styles, "

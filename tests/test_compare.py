@@ -17,8 +17,7 @@ from shaddr_core.errors import ShaddrError, VoxelFileError
 def _result(figures: dict[str, dict[tuple[int, str], float]], **settings) -> dict:
     """A result as `evaluate --out` writes it: figures[method][(content, style)] = the
     detail_recall of that output (gt_iou 1 - it, so two metrics move apart)."""
-    outputs = [{"method": m, "content": c, "style": s, "detail_recall": v, "gt_iou": 1.0 - v,
-                "div_iou_nearest": s}
+    outputs = [{"method": m, "content": c, "style": s, "detail_recall": v, "gt_iou": 1.0 - v}
                for m, rows in figures.items() for (c, s), v in rows.items()]
     styles = sorted({s for rows in figures.values() for _, s in rows})
     methods = {m: {"detail_recall": float(np.mean(list(rows.values())))}
@@ -76,6 +75,24 @@ def test_a_single_output_has_no_standard_error(tmp_path):
     assert " - " in C.format_paired([p], a, b).splitlines()[-1]
 
 
+def test_a_result_from_before_the_levels_were_settings_was_read_at_one_level(tmp_path):
+    old = _result({"model": BASE})
+    del old["settings"]
+    new = _result({"model": BASE}, carve_level=0.6)
+    a = C.load_side(_write(tmp_path / "old.json", old), "building")
+    b = C.load_side(_write(tmp_path / "new.json", new), "building")
+    assert C.setting_changes(a, b) == {"carve_level": [0.4, 0.6], "seed": [None, 0]}
+
+
+def test_a_non_finite_figure_is_an_error_naming_the_output(tmp_path):
+    a = C.load_side(_write(tmp_path / "a.json", _result({"model": BASE})), "building")
+    nan = {**BASE, (2, "a"): float("nan")}
+    b = C.load_side(_write(tmp_path / "b.json", _result({"model": nan})), "building")
+    with pytest.raises(ShaddrError, match=r"b.json:model: output \(2, 'a'\) has detail_recall "
+                                          r"nan, not a finite number"):
+        C.paired_differences(a, b, ("detail_recall",))
+
+
 def test_a_colon_in_the_path_is_not_taken_for_a_method():
     assert C.parse_side("runs/a:b/eval.json") == (Path("runs/a:b/eval.json"), "model")
     assert C.parse_side("x:y.json:nearest") == (Path("x:y.json"), "nearest")
@@ -107,6 +124,8 @@ def test_cli_compare_prints_a_table_or_json_and_names_a_bad_file(tmp_path, capsy
     assert list(printed["metrics"]) == ["gt_iou"]
     assert printed["metrics"]["gt_iou"]["diff"] == pytest.approx(-0.1)
     assert printed["settings_differ"] == {"level": [0.4, 0.5]}
+    assert cli.main(["compare", "--category", "building", a, b, "--metrics", "div_iou"]) == 1
+    assert "do not both report div_iou" in capsys.readouterr().err
     broken = tmp_path / "broken.json"
     broken.write_text(Path(a).read_text()[:40])
     assert cli.main(["compare", "--category", "building", a, str(broken)]) == 1

@@ -364,6 +364,9 @@ def test_from_checkpoint_errors_name_the_file(tmp_path):
     _write_model(tmp_path / "model.pt", CATEGORY)
     with pytest.raises(CheckpointError, match="not 'building'"):
         Detailizer.from_checkpoint(tmp_path / "model.pt", category="building")
+    with pytest.raises(ValueError, match="carve_level") as err:  # the caller's, not the file's
+        Detailizer.from_checkpoint(tmp_path / "model.pt", carve_level=0.0)
+    assert not isinstance(err.value, CheckpointError)
     _write_model(tmp_path / "odd.pt", CATEGORY, n_styles=4)  # 3 codes for 4 style names
     with pytest.raises(CheckpointError, match=r"odd\.pt.*\(4, 8\)"):
         Detailizer.from_checkpoint(tmp_path / "odd.pt")

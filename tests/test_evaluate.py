@@ -370,6 +370,9 @@ def test_cli_evaluate_from_shows_a_saved_result_by_style(result, tmp_path, capsy
      '"outputs": []}', "an evaluation result with malformed seconds, methods"),
     ('{"category": "building", "test_shapes": 1, "styles": [], "seconds": 1, "methods": {}, '
      '"outputs": [{"method": "model"}]}', "an output's figures are malformed (KeyError('style'))"),
+    ('{"category": "building", "test_shapes": 1, "styles": [], "seconds": 1, "methods": {}, '
+     '"outputs": [], "settings": {"level": "high"}}',
+     "an evaluation result with malformed settings"),
     (None, "a result of category 'chair', not 'building'"),
 ])
 def test_cli_evaluate_from_names_the_file_and_its_problem(result, tmp_path, capsys, content,
@@ -387,6 +390,10 @@ def test_cli_evaluate_refuses_scoring_options_with_from_and_unknown_metrics(tmp_
                           (["--from", "r.json", "--seed", "0", "--patches", "9"],
                            "--patches would score anew"),
                           (["--from", "r.json", "--level", "0.5"], "--level would score anew"),
+                          (["--from", "r.json", "--carve-level", "0.5"],
+                           "--carve-level would score anew"),
+                          (["--level", "0.9", "--carve-level", "0.9"],
+                           "shape at 1.4: nothing is solid there"),
                           (["--level", "1.2"], "1.2 is not between 0 and 1"),
                           (["--by-style", "div_iou,recall"], "unknown metric recall")):
         with pytest.raises(SystemExit) as exit_:
