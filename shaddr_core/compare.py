@@ -68,8 +68,8 @@ def load_side(spec: str, category: str) -> Side:
     result = load_result(path, category)
     rows = [r for r in result["outputs"] if isinstance(r, dict) and r.get("method") == method]
     if not rows:
-        present = sorted({r.get("method") for r in result["outputs"] if isinstance(r, dict)}
-                         - {None})
+        present = sorted({str(r["method"]) for r in result["outputs"]
+                          if isinstance(r, dict) and r.get("method") is not None})
         raise VoxelFileError(path, f"no outputs of method {method!r} (it has "
                                    f"{', '.join(present) or 'none'})")
     try:
