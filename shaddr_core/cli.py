@@ -246,7 +246,13 @@ def _add_evaluate(sub) -> None:
         import json
 
         from shaddr_core.detailize import CARVE_LEVEL
-        from shaddr_core.evaluate import EvalSettings, evaluate, format_table, load_result
+        from shaddr_core.evaluate import (
+            EvalSettings,
+            evaluate,
+            format_table,
+            inside_level,
+            load_result,
+        )
         from shaddr_core.surface import LEVEL
 
         if args.saved is not None:
@@ -260,9 +266,10 @@ def _add_evaluate(sub) -> None:
         else:
             level = LEVEL if args.level is None else args.level
             carve = CARVE_LEVEL if args.carve_level is None else args.carve_level
-            if level + carve - LEVEL >= 1.0:
+            inside = inside_level(level, carve)
+            if inside >= 1.0:
                 p.error(f"--level {level:g} with --carve-level {carve:g} reads the inside of "
-                        f"the coarse shape at {level + carve - LEVEL:g}: nothing is solid there")
+                        f"the coarse shape at {inside:g}: nothing is solid there")
             settings = EvalSettings(n_patches=args.patches, n_facade=args.patches,
                                     n_candidates=args.candidates, seed=args.seed, level=level,
                                     carve_level=carve)

@@ -89,6 +89,13 @@ class EvalSettings:
     as the paper does."""
 
 
+def inside_level(level: float, carve_level: float) -> float:
+    """The raw generator occupancy a voxel inside the coarse shape needs to count as solid
+    when the detailizer's state, lowered there by ``carve_level - LEVEL``, is read at
+    ``level``."""
+    return level + carve_level - LEVEL
+
+
 @dataclass
 class Output:
     """One output to score: occupancy (K, K, K) bool, colours (K, K, K, 3) uint8."""
@@ -565,7 +572,7 @@ def format_table(result: dict, per_style: tuple[str, ...] = ()) -> str:
               if any(metric in f for f in methods.values())]
     settings = result.get("settings") or {}  # results before these were settings: one level
     level = settings.get("level", LEVEL)
-    inside = level + settings.get("carve_level", LEVEL) - LEVEL
+    inside = inside_level(level, settings.get("carve_level", LEVEL))
     lines.append(f"{result['test_shapes']} test shapes x {len(result['styles'])} styles, "
                  f"models solid above occupancy {level:g} ({inside:g} inside the coarse "
                  f"shape), {result['seconds']:.0f} s")
