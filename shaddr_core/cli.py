@@ -245,9 +245,10 @@ def _add_evaluate(sub) -> None:
     def run(args: argparse.Namespace) -> None:
         import json
 
-        from shaddr_core.detailize import CARVE_LEVEL
+        from shaddr_core.detailize import CARVE_LEVEL, stored_carve_level
         from shaddr_core.evaluate import (
             EvalSettings,
+            bundled_checkpoint,
             evaluate,
             format_table,
             inside_level,
@@ -265,7 +266,10 @@ def _add_evaluate(sub) -> None:
             result = load_result(args.saved, args.category)
         else:
             level = LEVEL if args.level is None else args.level
-            carve = CARVE_LEVEL if args.carve_level is None else args.carve_level
+            carve = args.carve_level
+            if carve is None:
+                model = args.checkpoint or bundled_checkpoint(args.category)
+                carve = CARVE_LEVEL if model is None else stored_carve_level(model)
             inside = inside_level(level, carve)
             if inside >= 1.0:
                 p.error(f"--level {level:g} with --carve-level {carve:g} reads the inside of "
@@ -291,13 +295,9 @@ def _add_evaluate(sub) -> None:
 
     p = sub.add_parser("evaluate", help="metrics of the model, the baselines and the ground "
                                         "truth over the test content shapes")
-    p.add_argument("--category", required=True, choices=sorted(CATEGORIES))
-    p.add_argument("--checkpoint", type=Path, default=None,
-                   help="model file or folder (default: the bundled one, if any)")
+    _add_model_args(p)
     p.add_argument("--ablation", type=Path, default=None,
                    help="a second model, e.g. the single-resolution ablation")
-    p.add_argument("--content", type=Path, default=None,
-                   help="prepared content folder (default: what `prepare` writes)")
     p.add_argument("--limit", type=int, default=None, metavar="N",
                    help="evaluate the first N test shapes only")
     p.add_argument("--patches", type=int, default=1000, metavar="N",
@@ -313,8 +313,9 @@ def _add_evaluate(sub) -> None:
                         "(default: the mesh surface's level; the result records it)")
     p.add_argument("--carve-level", type=occupancy_level, default=None, metavar="L",
                    help="the occupancy a voxel inside the coarse shape needs to stay solid "
-                        "at the default --level (default: the detailizer's; the mesh "
-                        "surface's level reads the output at one level, as the paper does)")
+                        "at the default --level, for both models (default: the model's "
+                        "own, which `calibrate --write` stores, else the detailizer's; the "
+                        "mesh surface's level reads the output at one level, as the paper does)")
     p.add_argument("--json", action="store_true", help="print the figures as JSON")
     p.add_argument("--out", type=Path, default=None,
                    help="also write the full result (with every output's figures) as JSON")
@@ -348,19 +349,25 @@ def build_parser() -> argparse.ArgumentParser:
     _add_bench(sub)
     _add_evaluate(sub)
     _add_compare(sub)
+    _add_calibrate(sub)
     _add_gallery(sub)
     _add_error_maps(sub)
     return parser
 
 
-def _add_picture_args(p: argparse.ArgumentParser, output_help: str) -> None:
-    """The options of the commands that picture a model on the test shapes."""
+def _add_model_args(p: argparse.ArgumentParser) -> None:
+    """The options of the commands that run a model on prepared content shapes."""
     p.add_argument("--category", required=True, choices=sorted(CATEGORIES))
-    p.add_argument("-o", "--output", type=Path, required=True, help=output_help)
     p.add_argument("--checkpoint", type=Path, default=None,
                    help="model file or folder (default: the bundled checkpoints/<category>)")
     p.add_argument("--content", type=Path, default=None,
-                   help="prepared data folder (default: the user folder's)")
+                   help="prepared content folder (default: what `prepare` writes)")
+
+
+def _add_picture_args(p: argparse.ArgumentParser, output_help: str) -> None:
+    """The options of the commands that picture a model on the test shapes."""
+    _add_model_args(p)
+    p.add_argument("-o", "--output", type=Path, required=True, help=output_help)
 
 
 def _add_compare(sub) -> None:
@@ -393,6 +400,40 @@ def _add_compare(sub) -> None:
     p.add_argument("--metrics", type=_metric_list, default=None, metavar="METRIC[,METRIC]",
                    help="the metrics to compare (default: every one both report)")
     p.add_argument("--json", action="store_true", help="print the differences as JSON")
+    p.set_defaults(func=run)
+
+
+def _add_calibrate(sub) -> None:
+    def run(args: argparse.Namespace) -> None:
+        import json
+        from dataclasses import asdict
+
+        from shaddr_core import paths
+        from shaddr_core.calibrate import calibrate, format_calibration
+        from shaddr_core.evaluate import bundled_checkpoint
+        from shaddr_core.train.checkpoint import write_carve_level
+
+        checkpoint = args.checkpoint or bundled_checkpoint(args.category)
+        if checkpoint is None:
+            p.error(f"no --checkpoint and no bundled {args.category} model to calibrate")
+        folder = args.content or paths.default_data_dir(args.category)
+        result = calibrate(args.category, checkpoint, folder, args.shapes, args.device)
+        print(json.dumps(asdict(result), indent=2) if args.json else format_calibration(result))
+        if args.write:
+            write_carve_level(Path(result.checkpoint), result.level)
+            print(f"wrote carve level {result.level:g} into {result.checkpoint}")
+
+    p = sub.add_parser("calibrate", help="choose the level a model's output is read at inside "
+                                         "the coarse shape, on train massings it never saw")
+    _add_model_args(p)
+    p.add_argument("--shapes", type=int, default=6, metavar="N",
+                   help="train massings, each in every style (default 6)")
+    p.add_argument("--write", action="store_true",
+                   help="store the chosen level in the model file, where the app, "
+                        "`detailize` and `evaluate` read it")
+    p.add_argument("--json", action="store_true", help="print the figures as JSON")
+    p.add_argument("--device", choices=("cpu", "cuda"), default=None,
+                   help="default: CUDA when available")
     p.set_defaults(func=run)
 
 

@@ -109,7 +109,30 @@ term leaves the voxels there between solid and empty, and most of the coarse sha
 so at 0.4 it carves too little (carved recall 0.45 against added 0.52). On 6 train massings
 that train nothing, in 8 styles, the detail F1 of the shipped model peaks at 0.60-0.65 inside
 (0.40 outside): precision / recall 0.725 / 0.604 at 0.4, 0.693 / 0.659 at 0.6, 0.590 / 0.705
-at 0.7 (checkpoints/README.md, "Session 52")."""
+at 0.7 (checkpoints/README.md, "Session 52"). A model file may carry its own, which
+``shaddr-core calibrate --write`` chooses the same way (``calibrate``); this is the level of one
+that does not."""
+
+
+def model_path(path: str | Path) -> Path:
+    """The model file a checkpoint argument names: the file itself, or in a folder its
+    ``model.pt``, else its ``checkpoint.pt``."""
+    from shaddr_core.train.checkpoint import CHECKPOINT_NAME, MODEL_NAME
+
+    path = Path(path)
+    if path.is_dir():
+        path = next((path / n for n in (MODEL_NAME, CHECKPOINT_NAME) if (path / n).is_file()),
+                    path / MODEL_NAME)
+    return path
+
+
+def stored_carve_level(path: str | Path) -> float:
+    """The level the model in ``path`` is read at inside the coarse shape: its own
+    (``calibrate --write``), else ``CARVE_LEVEL``."""
+    from shaddr_core.train.checkpoint import load_model
+
+    level = load_model(model_path(path)).carve_level
+    return CARVE_LEVEL if level is None else level
 
 
 def _checked_carve_level(level: float) -> float:
@@ -220,20 +243,23 @@ class Detailizer:
     def from_checkpoint(cls, path: str | Path, category: str | None = None,
                         device: str | torch.device | None = None,
                         precision: str | None = None,
-                        carve_level: float = CARVE_LEVEL) -> Detailizer:
+                        carve_level: float | None = None) -> Detailizer:
         """Load a model file (``model.pt``), a training checkpoint, or a folder holding one.
+
+        carve_level : None reads the model at its own (``calibrate --write``), else at
+        ``CARVE_LEVEL``.
 
         Raises CheckpointError naming the file if it is missing, unreadable, of another format
         version, made for another category than ``category``, or its shapes do not fit.
         """
-        from shaddr_core.train.checkpoint import CHECKPOINT_NAME, MODEL_NAME, load_model
+        from shaddr_core.train.checkpoint import load_model
 
-        _checked_carve_level(carve_level)  # a bad level is the caller's, not the file's
-        path = Path(path)
-        if path.is_dir():
-            path = next((path / n for n in (MODEL_NAME, CHECKPOINT_NAME)
-                         if (path / n).is_file()), path / MODEL_NAME)
+        if carve_level is not None:
+            _checked_carve_level(carve_level)  # a bad level is the caller's, not the file's
+        path = model_path(path)
         model = load_model(path)
+        if carve_level is None:
+            carve_level = CARVE_LEVEL if model.carve_level is None else model.carve_level
         name = model.category.name
         if category is not None and name != category:
             raise CheckpointError(path, f"is a {name!r} model, not {category!r}")

@@ -139,18 +139,28 @@ def eval_styles(category: str) -> list[StyleShape]:
 def load_test_shapes(folder: Path, category: str, limit: int | None = None) -> list[EvalShape]:
     """The test split of a prepared folder: the first ``limit`` shapes, taking every massing's
     unturned shape before any turned one, so a small limit still spans many buildings."""
+    items = sorted(split_items(folder, "test"), key=lambda e: (e["rotation"], e["index"]))
+    return eval_shapes(folder, category, items[:limit])
+
+
+def split_items(folder: Path, split: str) -> list[dict]:
+    """The index entries of a split of a prepared folder (never empty)."""
     try:
         index = prepare.load_index(folder)
     except VoxelFileError as exc:
         raise VoxelFileError(exc.path, f"{exc.problem} (run `shaddr-core prepare`)") from None
-    items = sorted((e for e in index["items"] if e["split"] == "test"),
-                   key=lambda e: (e["rotation"], e["index"]))
+    items = [e for e in index["items"] if e["split"] == split]
     if not items:
-        raise VoxelFileError(Path(folder) / prepare.INDEX, "no test content shapes")
+        raise VoxelFileError(Path(folder) / prepare.INDEX, f"no {split} content shapes")
+    return items
+
+
+def eval_shapes(folder: Path, category: str, items: list[dict]) -> list[EvalShape]:
+    """Index entries of a prepared folder as shapes to score, with their ground truths."""
     fine = get_category(category).fine
     return [EvalShape(e["index"], load_coarse_npz(Path(folder) / e["file"], category).occupancy,
                       partial(prepare.ground_truth, Path(folder), e["index"], resolution=fine))
-            for e in items[:limit]]
+            for e in items]
 
 
 def model_method(category: str, checkpoint: Path, device: str | None,

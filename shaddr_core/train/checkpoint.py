@@ -16,7 +16,8 @@ discriminators and optimizers.
 
 Model file (``model.pt``): ``format``, ``version``, ``category``, ``preset`` (only the generator
 configs are needed), ``style_names``, ``steps`` and ``models`` with ``geometry_generator``,
-``geometry_codes`` and, once trained, ``texture_generator``, ``texture_codes``.
+``geometry_codes`` and, once trained, ``texture_generator``, ``texture_codes``; and, once
+``shaddr-core calibrate --write`` has chosen it, ``carve_level`` (float).
 """
 
 from __future__ import annotations
@@ -213,6 +214,8 @@ class Model:
     geometry_codes: torch.Tensor
     texture: TextureGenerator | None
     texture_codes: torch.Tensor | None
+    carve_level: float | None = None
+    """The level its output is read at inside the coarse shape (``calibrate``), if chosen."""
 
 
 def load_model(path: Path) -> Model:
@@ -234,6 +237,10 @@ def load_model(path: Path) -> Model:
             texture = TextureGenerator(preset.texture)
             texture.load_state_dict(models["texture_generator"])
             texture_codes = _table(models, "texture_codes")
+        carve_level = obj.get("carve_level")
+        if carve_level is not None and not (isinstance(carve_level, float)
+                                            and 0.0 < carve_level < 1.0):
+            raise ValueError(f"carve_level {carve_level!r} is not a level between 0 and 1")
     except (KeyError, TypeError, RuntimeError, ValueError, IndexError, AttributeError) as exc:
         raise CheckpointError(path, f"incomplete or mismatched model: {_problem(exc)}") \
             from None
@@ -241,5 +248,18 @@ def load_model(path: Path) -> Model:
         if net is not None:
             net.eval()
     return Model(category, preset, style_names, steps, geometry, geometry_codes, texture,
-                 texture_codes)
+                 texture_codes, carve_level)
+
+
+def write_carve_level(path: Path, level: float) -> None:
+    """Store the level a model file's output is read at inside the coarse shape (atomically;
+    a training checkpoint is refused: its model file is rewritten at every save)."""
+    obj = _load(path, MODEL_FORMAT, CHECKPOINT_FORMAT)
+    if obj["format"] != MODEL_FORMAT:
+        raise CheckpointError(path, f"is a training checkpoint: write the level into its "
+                                    f"{MODEL_NAME}")
+    if not 0.0 < level < 1.0:
+        raise ValueError(f"carve_level: expected a level between 0 and 1, got {level}")
+    obj["carve_level"] = float(level)
+    atomic_save(obj, Path(path))
 

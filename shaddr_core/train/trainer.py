@@ -533,6 +533,10 @@ def _train(job: TrainJob, d: ddp.Dist) -> Path:
         log.info("nothing to train: %s starts from %s as it is", job.out_dir, job.init)
         atomic_save(ckpt, path)
         atomic_save(model_from_checkpoint(ckpt), job.out_dir / MODEL_NAME)
+    if d.main:
+        log.info("to choose the level its output is read at inside the coarse shape: "
+                 "shaddr-core calibrate --category %s --checkpoint %s --write",
+                 job.category.name, job.out_dir)
     return path
 
 
