@@ -4,9 +4,11 @@ Inside the coarse shape a fine voxel can only be carved, outside it only added, 
 sides take levels of their own (``detailize``). Outside, the paper's ``LEVEL`` stays: any higher
 level thins the added detail that tells styles apart (checkpoints/README.md, "Session 52").
 Inside, the best level depends on how sure a generator is of where its openings go, so it is
-chosen per model, on train massings that trained nothing (never an extra exemplar of its
-preset), built in every style with a procedural ground truth: the detail precision and recall
-at each candidate level, their means over outputs, and the level of highest F1 of the two.
+chosen per model, on train massings whose detailed truth it never saw (their coarse grids are
+content it trained on, but none is an extra exemplar of its preset), built in every style with
+a procedural ground truth: the detail precision and recall at each candidate level, their
+means over outputs (recall over the outputs whose truth has any detail), and the level of
+highest F1 of the two.
 A level at the edge of a cliff, where one step higher loses more than ``CLIFF`` of F1, is not
 taken: there plain walls begin to lose their outer layer, and a shape unlike the calibration
 ones falls over it first.
@@ -14,7 +16,6 @@ ones falls over it first.
 
 from __future__ import annotations
 
-import logging
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -23,11 +24,10 @@ import numpy as np
 from shaddr_core import prepare
 from shaddr_core.detailize import Detailizer, model_path
 from shaddr_core.errors import CheckpointError, ShaddrError, VoxelFileError
-from shaddr_core.evaluate import eval_shapes, eval_styles, split_items
+from shaddr_core.evaluate import eval_shapes, eval_styles
 from shaddr_core.surface import LEVEL
+from shaddr_core.train.checkpoint import load_model
 from shaddr_core.voxels import upsample_nearest
-
-log = logging.getLogger(__name__)
 
 INSIDE_LEVELS = tuple(round(0.4 + 0.05 * i, 2) for i in range(9))
 """Candidate levels inside the coarse shape: 0.4 (the paper's one level) to 0.8."""
@@ -117,9 +117,7 @@ class Calibration:
 def calibration_items(folder: Path, n: int, extra_exemplars: int) -> list[dict]:
     """The last ``n`` unturned train massings of a prepared folder (by massing), none of them
     among the first ``extra_exemplars`` that a preset's extra exemplars take."""
-    items = sorted((e for e in split_items(folder, "train") if e["rotation"] == 0),
-                   key=lambda e: e["massing"])
-    free = items[extra_exemplars:]
+    free = prepare.train_massings(prepare.load_index(folder))[extra_exemplars:]
     if not 0 < n <= len(free):
         raise VoxelFileError(Path(folder) / prepare.INDEX,
                              f"{len(free)} train massings beside the {extra_exemplars} extra "
@@ -134,11 +132,9 @@ def calibrate(category: str, checkpoint: Path, folder: Path, n_shapes: int = 6,
     from tqdm import tqdm
 
     path = model_path(checkpoint)
+    extras = load_model(path).preset.extra_exemplars
     detailizer = Detailizer.from_checkpoint(path, category=category, device=device,
                                             carve_level=LEVEL)
-    from shaddr_core.train.checkpoint import load_model
-
-    extras = load_model(path).preset.extra_exemplars
     shapes = eval_shapes(folder, category, calibration_items(folder, n_shapes, extras))
     styles = [s.name for s in eval_styles(category)]
     names = detailizer.style_names or styles

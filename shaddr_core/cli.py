@@ -245,10 +245,8 @@ def _add_evaluate(sub) -> None:
     def run(args: argparse.Namespace) -> None:
         import json
 
-        from shaddr_core.detailize import CARVE_LEVEL, stored_carve_level
         from shaddr_core.evaluate import (
             EvalSettings,
-            bundled_checkpoint,
             evaluate,
             format_table,
             inside_level,
@@ -266,12 +264,8 @@ def _add_evaluate(sub) -> None:
             result = load_result(args.saved, args.category)
         else:
             level = LEVEL if args.level is None else args.level
-            carve = args.carve_level
-            if carve is None:
-                model = args.checkpoint or bundled_checkpoint(args.category)
-                carve = CARVE_LEVEL if model is None else stored_carve_level(model)
-            inside = inside_level(level, carve)
-            if inside >= 1.0:
+            carve = args.carve_level  # None: each model at its own
+            if carve is not None and (inside := inside_level(level, carve)) >= 1.0:
                 p.error(f"--level {level:g} with --carve-level {carve:g} reads the inside of "
                         f"the coarse shape at {inside:g}: nothing is solid there")
             settings = EvalSettings(n_patches=args.patches, n_facade=args.patches,
@@ -410,23 +404,32 @@ def _add_calibrate(sub) -> None:
 
         from shaddr_core import paths
         from shaddr_core.calibrate import calibrate, format_calibration
+        from shaddr_core.detailize import model_path
         from shaddr_core.evaluate import bundled_checkpoint
-        from shaddr_core.train.checkpoint import write_carve_level
+        from shaddr_core.train.checkpoint import load_model_file, write_carve_level
 
         checkpoint = args.checkpoint or bundled_checkpoint(args.category)
         if checkpoint is None:
             p.error(f"no --checkpoint and no bundled {args.category} model to calibrate")
+        if args.write:
+            load_model_file(model_path(checkpoint))  # a file it cannot write: before the work
         folder = args.content or paths.default_data_dir(args.category)
         result = calibrate(args.category, checkpoint, folder, args.shapes, args.device)
         print(json.dumps(asdict(result), indent=2) if args.json else format_calibration(result))
         if args.write:
             write_carve_level(Path(result.checkpoint), result.level)
-            print(f"wrote carve level {result.level:g} into {result.checkpoint}")
+            print(f"wrote carve level {result.level:g} into {result.checkpoint}", file=sys.stderr)
+
+    def positive(text: str) -> int:
+        if not text.isdigit() or int(text) < 1:
+            raise argparse.ArgumentTypeError(f"{text} is not a positive whole number")
+        return int(text)
 
     p = sub.add_parser("calibrate", help="choose the level a model's output is read at inside "
-                                         "the coarse shape, on train massings it never saw")
+                                         "the coarse shape, on train massings whose truth it "
+                                         "never saw")
     _add_model_args(p)
-    p.add_argument("--shapes", type=int, default=6, metavar="N",
+    p.add_argument("--shapes", type=positive, default=6, metavar="N",
                    help="train massings, each in every style (default 6)")
     p.add_argument("--write", action="store_true",
                    help="store the chosen level in the model file, where the app, "

@@ -246,8 +246,8 @@ class Detailizer:
                         carve_level: float | None = None) -> Detailizer:
         """Load a model file (``model.pt``), a training checkpoint, or a folder holding one.
 
-        carve_level : None reads the model at its own (``calibrate --write``), else at
-        ``CARVE_LEVEL``.
+        carve_level : None: the file's own level (``calibrate --write``), or ``CARVE_LEVEL``
+        if it has none; else that level.
 
         Raises CheckpointError naming the file if it is missing, unreadable, of another format
         version, made for another category than ``category``, or its shapes do not fit.

@@ -42,7 +42,7 @@ import torch
 
 from shaddr_core import metrics, paths, prepare
 from shaddr_core.categories import Category, get_category
-from shaddr_core.detailize import CARVE_LEVEL, Detailizer
+from shaddr_core.detailize import CARVE_LEVEL, Detailizer, stored_carve_level
 from shaddr_core.errors import CheckpointError, VoxelFileError
 from shaddr_core.formats.npz import load_coarse_npz, load_style
 from shaddr_core.procedural.catalog import STYLES
@@ -84,9 +84,11 @@ class EvalSettings:
     0.4), on the detailizer's occupancy, which inside the coarse shape is lowered by
     ``carve_level - LEVEL``. Only the models' outputs are thresholded; the baselines are
     boolean."""
-    carve_level: float = CARVE_LEVEL
-    """The detailizer's ``carve_level``: ``LEVEL`` reads the generator's output at one level,
-    as the paper does."""
+    carve_level: float | None = None
+    """The detailizer's ``carve_level`` for every model: ``LEVEL`` reads the generator's output
+    at one level, as the paper does; None reads each model at its own
+    (``detailize.stored_carve_level``), which the result's settings then record (the
+    ablation's as ``ablation_carve_level`` where it differs)."""
 
 
 def inside_level(level: float, carve_level: float) -> float:
@@ -110,8 +112,8 @@ Method = Callable[[np.ndarray, int], Output]
 
 @dataclass
 class EvalShape:
-    """A test content shape: its index, coarse grid (k, k, k) bool, and its ground truth in a
-    style given by name."""
+    """A content shape to score: its index, coarse grid (k, k, k) bool, and its ground truth in
+    a style given by name."""
 
     index: int
     coarse: np.ndarray
@@ -139,20 +141,15 @@ def eval_styles(category: str) -> list[StyleShape]:
 def load_test_shapes(folder: Path, category: str, limit: int | None = None) -> list[EvalShape]:
     """The test split of a prepared folder: the first ``limit`` shapes, taking every massing's
     unturned shape before any turned one, so a small limit still spans many buildings."""
-    items = sorted(split_items(folder, "test"), key=lambda e: (e["rotation"], e["index"]))
-    return eval_shapes(folder, category, items[:limit])
-
-
-def split_items(folder: Path, split: str) -> list[dict]:
-    """The index entries of a split of a prepared folder (never empty)."""
     try:
         index = prepare.load_index(folder)
     except VoxelFileError as exc:
         raise VoxelFileError(exc.path, f"{exc.problem} (run `shaddr-core prepare`)") from None
-    items = [e for e in index["items"] if e["split"] == split]
+    items = sorted((e for e in index["items"] if e["split"] == "test"),
+                   key=lambda e: (e["rotation"], e["index"]))
     if not items:
-        raise VoxelFileError(Path(folder) / prepare.INDEX, f"no {split} content shapes")
-    return items
+        raise VoxelFileError(Path(folder) / prepare.INDEX, "no test content shapes")
+    return eval_shapes(folder, category, items[:limit])
 
 
 def eval_shapes(folder: Path, category: str, items: list[dict]) -> list[EvalShape]:
@@ -165,8 +162,9 @@ def eval_shapes(folder: Path, category: str, items: list[dict]) -> list[EvalShap
 
 def model_method(category: str, checkpoint: Path, device: str | None,
                  style_names: list[str], level: float = LEVEL,
-                 carve_level: float = CARVE_LEVEL) -> Method:
-    """The model in ``checkpoint`` as a method, read with ``carve_level`` and thresholded at
+                 carve_level: float | None = None) -> Method:
+    """The model in ``checkpoint`` as a method, read with ``carve_level`` (None: its own) and
+    thresholded at
     ``level`` (``EvalSettings``); evaluated style i is the model's style named
     ``style_names[i]`` (a model without names takes the styles in library order)."""
     detailizer = Detailizer.from_checkpoint(checkpoint, category=category, device=device,
@@ -488,10 +486,20 @@ def evaluate(category: str, checkpoint: Path | None = None, ablation: Path | Non
     checkpoint = checkpoint if checkpoint is not None else bundled_checkpoint(category)
     if checkpoint is None:
         log.warning("no model to evaluate (no --checkpoint, no bundled model): baselines only")
-    models = {method: model_method(category, Path(path), device, names, settings.level,
-                                   settings.carve_level)
-              for method, path in (("model", checkpoint), ("ablation", ablation))
-              if path is not None}
+    paths_ = {method: Path(path) for method, path in (("model", checkpoint),
+                                                     ("ablation", ablation)) if path is not None}
+    carve = {method: stored_carve_level(path) if settings.carve_level is None
+             else settings.carve_level for method, path in paths_.items()}
+    for method, path in paths_.items():
+        if inside_level(settings.level, carve[method]) >= 1.0:
+            raise CheckpointError(path, f"read at {carve[method]:g} inside the coarse shape, "
+                                        f"level {settings.level:g} finds nothing solid there")
+    models = {method: model_method(category, path, device, names, settings.level,
+                                   carve[method]) for method, path in paths_.items()}
+    recorded = {**asdict(settings), "carve_level": carve.get("model", carve.get(
+        "ablation", CARVE_LEVEL if settings.carve_level is None else settings.carve_level))}
+    if carve.get("ablation", recorded["carve_level"]) != recorded["carve_level"]:
+        recorded["ablation_carve_level"] = carve["ablation"]
     log.info("evaluating %d test shapes x %d styles; loading took %.1f s", len(shapes),
              len(styles), time.perf_counter() - start)
     result = run_evaluation(cat, shapes, styles, models, settings, progress)
@@ -503,7 +511,7 @@ def evaluate(category: str, checkpoint: Path | None = None, ablation: Path | Non
         "ablation": None if ablation is None else str(ablation),
         "test_shapes": len(shapes),
         "styles": names,
-        "settings": {**asdict(settings), "patch": metrics.PATCH,
+        "settings": {**recorded, "patch": metrics.PATCH,
                      "lp_threshold": metrics.LP_THRESHOLD,
                      "facade_threshold": metrics.FACADE_THRESHOLD},
         **result,
@@ -512,6 +520,12 @@ def evaluate(category: str, checkpoint: Path | None = None, ablation: Path | Non
     }
     log.info("evaluated %d outputs in %.1f s", len(result["outputs"]), result["seconds"])
     return result
+
+
+def _ablation_inside(settings: dict, level: float) -> str:
+    """The footer's note of an ablation read at a carve level of its own."""
+    own = settings.get("ablation_carve_level")
+    return "" if own is None else f", the ablation's at {inside_level(level, own):g}"
 
 
 def load_result(path: Path, category: str) -> dict:
@@ -585,7 +599,7 @@ def format_table(result: dict, per_style: tuple[str, ...] = ()) -> str:
     inside = inside_level(level, settings.get("carve_level", LEVEL))
     lines.append(f"{result['test_shapes']} test shapes x {len(result['styles'])} styles, "
                  f"models solid above occupancy {level:g} ({inside:g} inside the coarse "
-                 f"shape), {result['seconds']:.0f} s")
+                 f"shape{_ablation_inside(settings, level)}), {result['seconds']:.0f} s")
     for key, what in (("confusions", "looks most like another style (Div-IoU)"),
                       ("texture_confusions", "colours nearest another style's"),
                       ("missing_colors", f"lacks a colour of its truth (>= {MISSING_SHARE:.0%} "

@@ -95,6 +95,14 @@ def load_index(folder: Path) -> dict:
     return data
 
 
+def train_massings(index: dict) -> list[dict]:
+    """The unturned train entries of a content index, by massing: the order in which a
+    preset's extra exemplars take them (``train.data.extra_exemplars``) and calibration
+    leaves them (``calibrate``)."""
+    return sorted((e for e in index["items"] if e["split"] == "train" and e["rotation"] == 0),
+                  key=lambda e: e["massing"])
+
+
 def content_files(folder: Path, split: str) -> list[Path]:
     """The content shape files of ``split`` ('train' or 'test'), in index order."""
     if split not in ("train", "test"):

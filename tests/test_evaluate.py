@@ -339,7 +339,7 @@ def test_cli_evaluate_passes_its_options_and_writes_json(tmp_path, monkeypatch, 
     cli.main(["evaluate", "--category", "building"])
     assert "strict_iou" in capsys.readouterr().out
     cli.main(["evaluate", "--category", "building", "--level", "0.55", "--json"])
-    assert seen["settings"].level == 0.55 and seen["settings"].carve_level == CARVE_LEVEL
+    assert seen["settings"].level == 0.55 and seen["settings"].carve_level is None
     cli.main(["evaluate", "--category", "building", "--carve-level", "0.4", "--json"])
     assert seen["settings"] == E.EvalSettings(1000, 1000, 2000, 0, 0.4, 0.4)
 

@@ -251,13 +251,19 @@ def load_model(path: Path) -> Model:
                  texture_codes, carve_level)
 
 
-def write_carve_level(path: Path, level: float) -> None:
-    """Store the level a model file's output is read at inside the coarse shape (atomically;
-    a training checkpoint is refused: its model file is rewritten at every save)."""
+def load_model_file(path: Path) -> dict:
+    """A model file's content, its format and version checked; a training checkpoint is
+    refused (a run rewrites its model file from it at every save)."""
     obj = _load(path, MODEL_FORMAT, CHECKPOINT_FORMAT)
     if obj["format"] != MODEL_FORMAT:
         raise CheckpointError(path, f"is a training checkpoint: write the level into its "
                                     f"{MODEL_NAME}")
+    return obj
+
+
+def write_carve_level(path: Path, level: float) -> None:
+    """Store the level a model file's output is read at inside the coarse shape (atomically)."""
+    obj = load_model_file(path)
     if not 0.0 < level < 1.0:
         raise ValueError(f"carve_level: expected a level between 0 and 1, got {level}")
     obj["carve_level"] = float(level)

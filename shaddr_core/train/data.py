@@ -147,8 +147,7 @@ def extra_exemplars(styles: list[StyleShape], data_dir: Path, n: int, margin: in
         raise VoxelFileError(exc.path, f"{exc.problem} (extra exemplars are built from the "
                                        "train massings of a `shaddr-core prepare` folder)"
                              ) from None
-    items = sorted((e for e in index["items"] if e["split"] == "train" and e["rotation"] == 0),
-                   key=lambda e: e["massing"])
+    items = prepare.train_massings(index)
     if len(items) < n:
         raise VoxelFileError(Path(data_dir) / prepare.INDEX,
                              f"{len(items)} train massings, {n} extra exemplars need {n}")

@@ -535,8 +535,8 @@ def _train(job: TrainJob, d: ddp.Dist) -> Path:
         atomic_save(model_from_checkpoint(ckpt), job.out_dir / MODEL_NAME)
     if d.main:
         log.info("to choose the level its output is read at inside the coarse shape: "
-                 "shaddr-core calibrate --category %s --checkpoint %s --write",
-                 job.category.name, job.out_dir)
+                 "shaddr-core calibrate --category %s --checkpoint %s --content %s --write",
+                 job.category.name, job.out_dir, job.data_dir)
     return path
 
 
