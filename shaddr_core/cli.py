@@ -307,7 +307,7 @@ def _add_evaluate(sub) -> None:
                         "(default: the mesh surface's level; the result records it)")
     p.add_argument("--carve-level", type=occupancy_level, default=None, metavar="L",
                    help="the occupancy a voxel inside the coarse shape needs to stay solid "
-                        "at the default --level, for both models (default: the model's "
+                        "at the default --level, for every model (default: each model's "
                         "own, which `calibrate --write` stores, else the detailizer's; the "
                         "mesh surface's level reads the output at one level, as the paper does)")
     p.add_argument("--json", action="store_true", help="print the figures as JSON")
