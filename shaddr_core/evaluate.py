@@ -496,9 +496,10 @@ def evaluate(category: str, checkpoint: Path | None = None, ablation: Path | Non
                                         f"level {settings.level:g} finds nothing solid there")
     models = {method: model_method(category, path, device, names, settings.level,
                                    carve[method]) for method, path in paths_.items()}
-    recorded = {**asdict(settings), "carve_level": carve.get("model", carve.get(
-        "ablation", CARVE_LEVEL if settings.carve_level is None else settings.carve_level))}
-    if carve.get("ablation", recorded["carve_level"]) != recorded["carve_level"]:
+    default = CARVE_LEVEL if settings.carve_level is None else settings.carve_level
+    first = next(iter(carve.values()), default)  # the model's, else the ablation's
+    recorded = {**asdict(settings), "carve_level": first}
+    if carve.get("ablation", first) != first:
         recorded["ablation_carve_level"] = carve["ablation"]
     log.info("evaluating %d test shapes x %d styles; loading took %.1f s", len(shapes),
              len(styles), time.perf_counter() - start)
