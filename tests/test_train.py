@@ -1370,6 +1370,7 @@ def test_a_moving_average_of_the_generator_is_what_the_model_file_gets(data, tmp
                                                                         one_thread):
     from shaddr_core.train.ddp import Dist
     from shaddr_core.train.geometry import GeometryPhase
+    from shaddr_core.train.phase import average_decay
     from shaddr_core.train.trainer import TrainJob, train
 
     preset = replace(PRESETS["smoke"], name="smoke-ema", ema=0.9)
@@ -1378,9 +1379,14 @@ def test_a_moving_average_of_the_generator_is_what_the_model_file_gets(data, tmp
     with torch.no_grad():
         for p in phase.model.parameters():
             p.add_(1.0)
-    phase.update_average()
+    phase.update_average(10**6)
     for avg, old in zip(phase.average.parameters(), before, strict=True):
         assert torch.allclose(avg, old + 0.1, atol=1e-6)  # 10% of the way to the new weights
+    phase.update_average(0)  # the first iteration: decay 0.1, not 0.9
+    for avg, old in zip(phase.average.parameters(), before, strict=True):
+        assert torch.allclose(avg, old + 0.1 + 0.9 * 0.9, atol=1e-5)
+    assert [average_decay(0.999, s) for s in (0, 90, 8000, 8990, 10**5)] == pytest.approx(
+        [0.1, 0.91, 8001 / 8010, 0.999, 0.999])
 
     def run(out: Path, steps: int, resume: bool = False) -> dict:
         train(TrainJob(get_category("building"), preset, "geometry", out, data / "content",

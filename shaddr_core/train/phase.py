@@ -50,6 +50,14 @@ def frozen(module: nn.Module) -> Iterator[None]:
             p.requires_grad_(True)
 
 
+def average_decay(ema: float, step: int) -> float:
+    """The moving average's decay after a phase's iteration ``step``: ``ema``, but no more
+    than (1 + step) / (10 + step), so that a run from scratch averages its recent weights and
+    not its random start (0.999 alone still keeps 37% of it after 1000 iterations). From
+    iteration 8990 on it is ``ema`` (0.999) itself."""
+    return min(ema, (1 + step) / (10 + step))
+
+
 class Phase:
     """Base of GeometryPhase and TexturePhase: ``step`` one iteration, ``state`` in and out."""
 
@@ -96,12 +104,14 @@ class Phase:
         return self.model if self.average is None else self.average
 
     @torch.no_grad()
-    def update_average(self) -> None:
-        """One step of the moving average (``preset.ema``) towards the current weights."""
+    def update_average(self, step: int) -> None:
+        """One step of the moving average (``preset.ema``) towards the current weights, after
+        the phase's iteration ``step`` (``average_decay``)."""
         if self.average is None:
             return
+        weight = 1.0 - average_decay(self.preset.ema, step)
         for avg, new in zip(self.average.parameters(), self.model.parameters(), strict=True):
-            avg.lerp_(new, 1.0 - self.preset.ema)  # the generators have no buffers
+            avg.lerp_(new, weight)  # the generators have no buffers
 
     @staticmethod
     def update(opt: torch.optim.Optimizer, loss: torch.Tensor) -> None:

@@ -102,7 +102,8 @@ class TrainPreset:
     ema: float = 0.0
     """Decay per iteration of an exponential moving average of the generator and its codes;
     the model file (and the next phase) gets the average, not the last iteration's weights,
-    which a GAN leaves jittering about. 0 = off (the last weights)."""
+    which a GAN leaves jittering about; less over a phase's first iterations
+    (``phase.average_decay``). 0 = off (the last weights)."""
     betas: tuple[float, float] = (0.9, 0.999)
     """Adam betas."""
     bf16: bool = False

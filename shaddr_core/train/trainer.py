@@ -220,7 +220,7 @@ class _Run:
         for step in range(self.start, target):
             t0 = time.perf_counter()
             losses = self.phase.step(step, self.sampler)
-            self.phase.update_average()
+            self.phase.update_average(step)
             seconds = time.perf_counter() - t0
             done = step + 1
             if self.log is not None:
