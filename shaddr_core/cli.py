@@ -125,6 +125,24 @@ def _add_train(sub) -> None:
     p.set_defaults(func=run)
 
 
+def _add_pack(sub) -> None:
+    def run(args: argparse.Namespace) -> None:
+        from shaddr_core.train.pack import pack_run
+
+        packed = pack_run(args.run, args.dest)
+        for path in packed.files:
+            print(f"wrote {path}")
+        print(f"checkpoint {packed.full_bytes / 1e6:.1f} MB -> {packed.packed_bytes / 1e6:.1f} MB",
+              file=sys.stderr)
+
+    p = sub.add_parser("pack", help="copy a run folder small enough to commit, still resumable "
+                                    "(the generators' optimizers left out, the discriminators' "
+                                    "in bf16)")
+    p.add_argument("run", type=Path, help="the run folder (`train --out`)")
+    p.add_argument("dest", type=Path, help="the folder to write, e.g. checkpoints/in-progress/NAME")
+    p.set_defaults(func=run)
+
+
 def _add_prepare(sub) -> None:
     def run(args: argparse.Namespace) -> None:
         from shaddr_core.prepare import prepare
@@ -337,6 +355,7 @@ def build_parser() -> argparse.ArgumentParser:
     _add_import_style(sub)
     _add_show(sub)
     _add_train(sub)
+    _add_pack(sub)
     _add_prepare(sub)
     _add_build_styles(sub)
     _add_detailize(sub)

@@ -1,0 +1,90 @@
+"""``shaddr-core pack``: a run folder copied small enough to commit, and still resumable.
+
+A long CPU run outlives a session only through what is committed, and a full training
+checkpoint of the wider presets (33 MB at the backbone2x widths) is over what a repository
+should hold. The packed copy keeps what a resume needs and what a reader looks at: the
+checkpoint with the generators' Adam moments left out (a resume starts new ones and says so)
+and the discriminators' moments in bfloat16 (``Optimizer.load_state_dict`` casts them back to
+the parameters' float32), ``config.json``, the loss logs and plots, and each phase's latest
+preview. ``model.pt`` is left out: ``evaluate`` and ``detailize`` read the checkpoint itself,
+and the resumed run's first save writes it again.
+"""
+
+from __future__ import annotations
+
+import logging
+import shutil
+from dataclasses import dataclass
+from pathlib import Path
+
+from shaddr_core.errors import ShaddrError
+from shaddr_core.train.checkpoint import CHECKPOINT_NAME, MODEL_NAME, atomic_save, load_checkpoint
+
+log = logging.getLogger(__name__)
+
+
+@dataclass(frozen=True)
+class Packed:
+    """What ``pack_run`` wrote: the files, and the checkpoint's size before and after."""
+
+    files: list[Path]
+    full_bytes: int
+    packed_bytes: int
+
+
+def slim_checkpoint(ckpt: dict) -> dict:
+    """The checkpoint with each phase's generator optimizer dropped and its discriminator
+    optimizer's moments in bfloat16; everything else (weights, averages, steps, random
+    streams) as it was."""
+    phases = {}
+    for name, phase in ckpt["phases"].items():
+        training = dict(phase["training"])
+        training["opt_g"] = None
+        if training.get("opt_d") is not None:
+            opt_d = training["opt_d"]
+            state = {key: {k: (v.bfloat16() if k in ("exp_avg", "exp_avg_sq") else v)
+                           for k, v in moments.items()}
+                     for key, moments in opt_d["state"].items()}
+            training["opt_d"] = {**opt_d, "state": state}
+        phases[name] = {**phase, "training": training}
+    return {**ckpt, "phases": phases}
+
+
+def _latest_preview(run: Path, phase: str) -> Path | None:
+    previews = sorted((run / "previews").glob(f"{phase}_*.png"))
+    return previews[-1] if previews else None
+
+
+def pack_run(run: Path, dest: Path) -> Packed:
+    """Write the packed copy of the run folder ``run`` into ``dest`` (made if missing). Files
+    of an earlier pack in ``dest`` that this one replaces (a stale ``model.pt``, older
+    previews of the same phases) are removed, so the folder always describes one state."""
+    run, dest = Path(run), Path(dest)
+    if dest.resolve() == run.resolve():
+        raise ShaddrError(f"{dest}: pack into another folder than the run's own")
+    source = run / CHECKPOINT_NAME
+    ckpt = load_checkpoint(source)
+    dest.mkdir(parents=True, exist_ok=True)
+    atomic_save(slim_checkpoint(ckpt), dest / CHECKPOINT_NAME)
+    written = [dest / CHECKPOINT_NAME]
+    (dest / MODEL_NAME).unlink(missing_ok=True)
+    names = ["config.json"] + [f"losses_{phase}.{ext}" for phase in ckpt["phases"]
+                               for ext in ("csv", "png")]
+    for name in names:
+        if (run / name).is_file():
+            shutil.copyfile(run / name, dest / name)
+            written.append(dest / name)
+    for phase in ckpt["phases"]:
+        latest = _latest_preview(run, phase)
+        if latest is None:
+            continue
+        for old in (dest / "previews").glob(f"{phase}_*.png"):
+            old.unlink()
+        (dest / "previews").mkdir(exist_ok=True)
+        written.append(Path(shutil.copyfile(latest, dest / "previews" / latest.name)))
+    packed = Packed(written, source.stat().st_size, (dest / CHECKPOINT_NAME).stat().st_size)
+    log.info("packed %s (%s) into %s: checkpoint %.1f MB -> %.1f MB", run,
+             ", ".join(f"{k} {v['step']}" for k, v in ckpt["phases"].items()), dest,
+             packed.full_bytes / 1e6, packed.packed_bytes / 1e6)
+    return packed
+
