@@ -132,8 +132,6 @@ def _add_pack(sub) -> None:
         packed = pack_run(args.run, args.dest)
         for path in packed.files:
             print(f"wrote {path}")
-        print(f"checkpoint {packed.full_bytes / 1e6:.1f} MB -> {packed.packed_bytes / 1e6:.1f} MB",
-              file=sys.stderr)
 
     p = sub.add_parser("pack", help="copy a run folder small enough to commit, still resumable "
                                     "(the generators' optimizers left out, the discriminators' "

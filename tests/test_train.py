@@ -261,42 +261,56 @@ def test_a_packed_run_is_smaller_and_resumes_with_new_generator_optimizers(data,
                                                                          capsys):
     from shaddr_core.train.trainer import TrainJob, train
 
-    preset = replace(PRESETS["smoke"], geometry_steps=4, texture_steps=2, ema=0.9)
+    preset = replace(PRESETS["smoke"], geometry_steps=4, texture_steps=2, ema=0.9,
+                     preview_every=2)
     run, packed = tmp_path / "run", tmp_path / "packed"
     train(TrainJob(get_category("building"), preset, "all", run, data / "content",
                    data / "styles"))
     (packed / "previews").mkdir(parents=True)
     (packed / "previews" / "geometry_000001.png").write_bytes(b"an older pack's")
-    (packed / "model.pt").write_bytes(b"an older pack's")
+    for name in ("checkpoint.pt", "model.pt"):  # an older pack, resumed there
+        (packed / name).write_bytes(b"an older pack's")
     assert cli_main(["pack", str(run), str(packed)]) == 0
     full, slim = load_checkpoint(run / "checkpoint.pt"), load_checkpoint(packed / "checkpoint.pt")
     assert (packed / "checkpoint.pt").stat().st_size < (run / "checkpoint.pt").stat().st_size
     assert not (packed / "model.pt").exists()
-    assert sorted(p.name for p in (packed / "previews").iterdir()) == \
-        sorted(p.name for p in (run / "previews").glob("*_000004.png")) + ["texture_000002.png"]
+    assert len(list((run / "previews").iterdir())) == 3  # geometry at 2 and 4, texture at 2
+    assert sorted(p.name for p in (packed / "previews").iterdir()) == [
+        "geometry_000004.png", "texture_000002.png"]
     for name in ("config.json", "losses_geometry.csv", "losses_texture.png"):
         assert (packed / name).read_bytes() == (run / name).read_bytes()
     for phase in ("geometry", "texture"):
         a, b = full["phases"][phase], slim["phases"][phase]
         assert a["step"] == b["step"] and _all_tensors_equal(a["models"], b["models"])
-        assert _all_tensors_equal(a["training"]["trained"], b["training"]["trained"])
+        for key in ("trained", "discriminators"):
+            assert _all_tensors_equal(a["training"][key], b["training"][key])
+        assert _all_tensors_equal(a["rng"], b["rng"])
         assert b["training"]["opt_g"] is None
         moments = b["training"]["opt_d"]["state"]
         assert moments and all(m["exp_avg"].dtype == m["exp_avg_sq"].dtype == torch.bfloat16
                                for m in moments.values())
-        assert all(torch.allclose(m["exp_avg"].float(), a["training"]["opt_d"]["state"][k][
-            "exp_avg"], rtol=1e-2, atol=1e-9) for k, m in moments.items())
+        assert all(torch.allclose(m[key].float(), a["training"]["opt_d"]["state"][k][key],
+                                  rtol=1e-2, atol=1e-12)
+                   for k, m in moments.items() for key in ("exp_avg", "exp_avg_sq"))
     with caplog.at_level("WARNING", logger="shaddr_core.train.phase"):
         train(TrainJob(get_category("building"), preset, "geometry", packed, data / "content",
                        data / "styles", steps=6, resume=True))
     assert "geometry phase: a new generator optimizer" in caplog.text
+    assert "new discriminators" not in caplog.text
     resumed = load_checkpoint(packed / "checkpoint.pt")["phases"]["geometry"]
     assert resumed["step"] == 6 and resumed["training"]["opt_g"] is not None
-    assert all(m["exp_avg"].dtype == torch.float32
-               for m in resumed["training"]["opt_d"]["state"].values())
+    before = slim["phases"]["geometry"]["training"]["opt_d"]["state"]
+    assert all(m["exp_avg"].dtype == torch.float32 and m["step"] > before[k]["step"]
+               for k, m in resumed["training"]["opt_d"]["state"].items())
     assert (packed / "model.pt").is_file()
     assert cli_main(["pack", str(packed), str(packed)]) == 1
     assert "another folder than the run's own" in capsys.readouterr().err
+    shipped = tmp_path / "shipped"
+    shipped.mkdir()
+    (shipped / "model.pt").write_bytes((run / "model.pt").read_bytes())
+    assert cli_main(["pack", str(run), str(shipped)]) == 1
+    assert "a model folder, not a packed run" in capsys.readouterr().err
+    assert (shipped / "model.pt").read_bytes() == (run / "model.pt").read_bytes()
     assert cli_main(["pack", str(tmp_path / "nothing"), str(tmp_path / "out")]) == 1
     assert f"{tmp_path / 'nothing' / 'checkpoint.pt'}: no such file" in capsys.readouterr().err
 

@@ -58,10 +58,18 @@ def _latest_preview(run: Path, phase: str) -> Path | None:
 def pack_run(run: Path, dest: Path) -> Packed:
     """Write the packed copy of the run folder ``run`` into ``dest`` (made if missing). Files
     of an earlier pack in ``dest`` that this one replaces (a stale ``model.pt``, older
-    previews of the same phases) are removed, so the folder always describes one state."""
+    previews of the same phases) are removed, so the folder always describes one state; a
+    folder that holds a model but no run checkpoint (a shipped model's) is refused."""
     run, dest = Path(run), Path(dest)
+    if run.is_file():
+        raise ShaddrError(f"{run}: is a file; name the run folder (`train --out`)")
+    if dest.exists() and not dest.is_dir():
+        raise ShaddrError(f"{dest}: is a file, not a folder to pack into")
     if dest.resolve() == run.resolve():
         raise ShaddrError(f"{dest}: pack into another folder than the run's own")
+    if (dest / MODEL_NAME).is_file() and not (dest / CHECKPOINT_NAME).is_file():
+        raise ShaddrError(f"{dest}: holds a {MODEL_NAME} and no {CHECKPOINT_NAME} (a model "
+                          "folder, not a packed run); pack into a new folder")
     source = run / CHECKPOINT_NAME
     ckpt = load_checkpoint(source)
     dest.mkdir(parents=True, exist_ok=True)
@@ -75,16 +83,14 @@ def pack_run(run: Path, dest: Path) -> Packed:
             shutil.copyfile(run / name, dest / name)
             written.append(dest / name)
     for phase in ckpt["phases"]:
-        latest = _latest_preview(run, phase)
-        if latest is None:
-            continue
         for old in (dest / "previews").glob(f"{phase}_*.png"):
             old.unlink()
-        (dest / "previews").mkdir(exist_ok=True)
-        written.append(Path(shutil.copyfile(latest, dest / "previews" / latest.name)))
+        latest = _latest_preview(run, phase)
+        if latest is not None:
+            (dest / "previews").mkdir(exist_ok=True)
+            written.append(Path(shutil.copyfile(latest, dest / "previews" / latest.name)))
     packed = Packed(written, source.stat().st_size, (dest / CHECKPOINT_NAME).stat().st_size)
     log.info("packed %s (%s) into %s: checkpoint %.1f MB -> %.1f MB", run,
              ", ".join(f"{k} {v['step']}" for k, v in ckpt["phases"].items()), dest,
              packed.full_bytes / 1e6, packed.packed_bytes / 1e6)
     return packed
-

@@ -154,8 +154,8 @@ class Phase:
         if training["opt_g"] is not None:
             self.opt_g.load_state_dict(training["opt_g"])
         else:
-            log.warning("%s phase: a new generator optimizer (started from a model file or a "
-                        "widened generator)", self.name)
+            log.warning("%s phase: a new generator optimizer (started from a model file, a "
+                        "widened generator or a packed run)", self.name)
         if training["discriminators"] is not None:
             self.dis.load_state_dict(training["discriminators"])
             self.opt_d.load_state_dict(training["opt_d"])
