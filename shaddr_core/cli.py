@@ -129,8 +129,7 @@ def _add_pack(sub) -> None:
     def run(args: argparse.Namespace) -> None:
         from shaddr_core.train.pack import pack_run
 
-        packed = pack_run(args.run, args.dest)
-        for path in packed.files:
+        for path in pack_run(args.run, args.dest):
             print(f"wrote {path}")
 
     p = sub.add_parser("pack", help="copy a run folder small enough to commit, still resumable "

@@ -14,22 +14,12 @@ from __future__ import annotations
 
 import logging
 import shutil
-from dataclasses import dataclass
 from pathlib import Path
 
 from shaddr_core.errors import ShaddrError
 from shaddr_core.train.checkpoint import CHECKPOINT_NAME, MODEL_NAME, atomic_save, load_checkpoint
 
 log = logging.getLogger(__name__)
-
-
-@dataclass(frozen=True)
-class Packed:
-    """What ``pack_run`` wrote: the files, and the checkpoint's size before and after."""
-
-    files: list[Path]
-    full_bytes: int
-    packed_bytes: int
 
 
 def slim_checkpoint(ckpt: dict) -> dict:
@@ -55,11 +45,12 @@ def _latest_preview(run: Path, phase: str) -> Path | None:
     return previews[-1] if previews else None
 
 
-def pack_run(run: Path, dest: Path) -> Packed:
-    """Write the packed copy of the run folder ``run`` into ``dest`` (made if missing). Files
-    of an earlier pack in ``dest`` that this one replaces (a stale ``model.pt``, older
-    previews of the same phases) are removed, so the folder always describes one state; a
-    folder that holds a model but no run checkpoint (a shipped model's) is refused."""
+def pack_run(run: Path, dest: Path) -> list[Path]:
+    """Write the packed copy of the run folder ``run`` into ``dest`` (made if missing) and
+    return the files written. Files of an earlier pack in ``dest`` that this one replaces (a
+    stale ``model.pt``, older previews of the same phases) are removed, so the folder always
+    describes one state; a folder that holds a model but no run checkpoint (a shipped
+    model's) is refused."""
     run, dest = Path(run), Path(dest)
     if run.is_file():
         raise ShaddrError(f"{run}: is a file; name the run folder (`train --out`)")
@@ -89,8 +80,7 @@ def pack_run(run: Path, dest: Path) -> Packed:
         if latest is not None:
             (dest / "previews").mkdir(exist_ok=True)
             written.append(Path(shutil.copyfile(latest, dest / "previews" / latest.name)))
-    packed = Packed(written, source.stat().st_size, (dest / CHECKPOINT_NAME).stat().st_size)
     log.info("packed %s (%s) into %s: checkpoint %.1f MB -> %.1f MB", run,
              ", ".join(f"{k} {v['step']}" for k, v in ckpt["phases"].items()), dest,
-             packed.full_bytes / 1e6, packed.packed_bytes / 1e6)
-    return packed
+             source.stat().st_size / 1e6, (dest / CHECKPOINT_NAME).stat().st_size / 1e6)
+    return written
