@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 import math
 import os
 import signal
@@ -528,20 +529,20 @@ def test_the_coarse2x_recipe_is_the_shipped_recipe_with_a_wider_coarse_half():
                    multiresolution=True) == broad
 
 
-def test_the_backbone2x_height_recipe_is_the_shipped_model_in_one_run():
-    shipped = PRESETS["cpu-multi-recon-abx8-ema"]
-    one = PRESETS["cpu-backbone2x-height"]
-    assert widening_problem(shipped.geometry, replace(one.geometry, height_period=0)) is None
-    assert one.geometry == replace(shipped.geometry, backbone_channels=(64, 256),
-                                   height_period=3)
-    assert one.texture == replace(shipped.texture, geometry_features=16)
-    assert (one.texture_recon_geometry, one.texture_palette) == ("truth", 1.0)
-    assert replace(one, name=shipped.name, geometry=shipped.geometry, texture=shipped.texture,
-                   texture_recon_geometry="generated", texture_palette=0.0,
-                   geometry_steps=shipped.geometry_steps,
+def test_the_recipe_is_the_shipped_model_in_one_run():
+    shipped = TrainPreset.from_dict(json.loads(
+        (REPO / "checkpoints" / "building" / "config.json").read_text())["preset"])
+    one = PRESETS["cpu-recipe"]
+    assert one.geometry == PRESETS["cpu-multi-recon-abx8-ema"].geometry
+    assert replace(one, name=shipped.name, geometry_steps=shipped.geometry_steps,
                    texture_steps=shipped.texture_steps) == shipped
-    assert replace(PRESETS["cpu-backbone2x-height-single"], name=one.name,
-                   multiresolution=True) == one
+    assert replace(PRESETS["cpu-recipe-single"], name=one.name, multiresolution=True) == one
+    wide = PRESETS["cpu-backbone2x-height"]
+    assert widening_problem(one.geometry, replace(wide.geometry, height_period=0)) is None
+    assert replace(wide, name=one.name, geometry=one.geometry) == one
+    assert wide.geometry == replace(one.geometry, backbone_channels=(64, 256), height_period=3)
+    assert replace(PRESETS["cpu-backbone2x-height-single"], name=wide.name,
+                   multiresolution=True) == wide
 
 
 def _orientations(grid: np.ndarray) -> list[np.ndarray]:

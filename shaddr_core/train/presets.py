@@ -377,21 +377,36 @@ CPU_MULTI_RECON_ABX8_EMA_COARSE2X_SINGLE = replace(
     multiresolution=False,
 )
 
-CPU_BACKBONE2X_HEIGHT = replace(
+CPU_RECIPE = replace(
     CPU_MULTI_RECON_ABX8_EMA,
-    # The shipped recipe as one run from scratch, with the geometry backbone at twice the
-    # channels (64, 256) and the height input: in trials of reconstruction alone they placed
-    # more of the truth's carved detail at the same precision, and at 0.7x the cost of also
-    # widening the first x2 stage, which placed no more in all (checkpoints/README.md,
-    # sessions 51 and 54). The texture phase is the shipped one's: the reconstruction on the
-    # exemplar's geometry, the palette term and the geometry generator's x4 features.
-    name="cpu-backbone2x-height",
-    geometry=replace(_CPU_GEOMETRY, backbone_channels=(64, 256), height_period=3),
+    # The shipped recipe as one run from scratch at the shipped widths: the geometry of
+    # ``cpu-multi-recon-abx8-ema`` from its first iteration, then the shipped texture phase (the
+    # reconstruction on the exemplar's geometry, the palette term and the geometry generator's
+    # x4 features), so that one command makes the whole model where the shipped one is nine
+    # stages (checkpoints/README.md, session 65). The control of ``cpu-backbone2x-height``.
+    name="cpu-recipe",
     texture=replace(_CPU_TEXTURE, geometry_features=16),
     texture_recon_geometry="truth",
     texture_palette=1.0,
     geometry_steps=40_000,
     texture_steps=20_000,
+)
+
+CPU_RECIPE_SINGLE = replace(
+    CPU_RECIPE,
+    # The single-resolution ablation of ``cpu-recipe``.
+    name="cpu-recipe-single",
+    multiresolution=False,
+)
+
+CPU_BACKBONE2X_HEIGHT = replace(
+    CPU_RECIPE,
+    # ``cpu-recipe`` with the geometry backbone at twice the channels (64, 256) and the height
+    # input: in trials of reconstruction alone they placed more of the truth's carved detail at
+    # the same precision, and at 0.7x the cost of also widening the first x2 stage, which
+    # placed no more in all (checkpoints/README.md, sessions 51 and 54).
+    name="cpu-backbone2x-height",
+    geometry=replace(_CPU_GEOMETRY, backbone_channels=(64, 256), height_period=3),
 )
 
 CPU_BACKBONE2X_HEIGHT_SINGLE = replace(
@@ -437,7 +452,8 @@ PRESETS: dict[str, TrainPreset] = {
                         CPU_MULTI_RECON_ABX8_EMA_SINGLE, CPU_MULTI_RECON_ABX8_EMA_HEIGHT,
                         CPU_MULTI_RECON_ABX8_EMA_HEIGHT_SINGLE, CPU_WIDE_MULTI_RECON_ABX8_EMA,
                         CPU_WIDE_MULTI_RECON_ABX8_EMA_SINGLE, CPU_MULTI_RECON_ABX8_EMA_COARSE2X,
-                        CPU_MULTI_RECON_ABX8_EMA_COARSE2X_SINGLE, CPU_BACKBONE2X_HEIGHT,
+                        CPU_MULTI_RECON_ABX8_EMA_COARSE2X_SINGLE, CPU_RECIPE, CPU_RECIPE_SINGLE,
+                        CPU_BACKBONE2X_HEIGHT,
                         CPU_BACKBONE2X_HEIGHT_SINGLE, SMOKE)}
 
 
